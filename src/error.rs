@@ -1,0 +1,118 @@
+//! The crate's one error type.
+//!
+//! Every variant is structured: it names the field (or keyword, or file), the value that was
+//! given, and what would have been accepted, so a caller can both show it to a user and match
+//! on it. Nothing in this crate panics on user input; it returns one of these instead.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in rapier-powder.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PowderError {
+    /// A number outside the range its field accepts.
+    #[error("{field} = {value} is out of range: allowed {allowed}")]
+    OutOfRange {
+        /// The field, with its owner (`material.alpha_min`, `settings.pressure_avg_time`).
+        field: &'static str,
+        /// The value that was given.
+        value: f64,
+        /// The allowed range, in interval notation (`(0, 1)`, `[0, inf)`).
+        allowed: &'static str,
+    },
+
+    /// A field that the chosen model needs was left out.
+    #[error("{field} is required {because}")]
+    MissingField {
+        /// The field that is missing.
+        field: &'static str,
+        /// Why the model needs it (`because use_hardening is base`).
+        because: String,
+    },
+
+    /// A non-finite number passed to an update (NaN or infinite). The state is unchanged.
+    #[error("{quantity} = {value} is not finite: an update needs finite input")]
+    NonFinite {
+        /// What the number is (`p_this`, `dt`).
+        quantity: &'static str,
+        /// The value that was given.
+        value: f64,
+    },
+
+    /// A `fix ... powder/update` command line that does not parse.
+    #[error("fix command: {0}")]
+    FixCommand(#[from] FixCommandError),
+
+    /// A RON file or string that does not parse into the type it should.
+    #[error("{}: {source}", path.as_ref().map_or("RON input".to_string(), |p| p.display().to_string()))]
+    Ron {
+        /// The file, when the input came from one.
+        path: Option<PathBuf>,
+        /// What RON said, with line and column.
+        #[source]
+        source: ron::error::SpannedError,
+    },
+
+    /// An output file (CSV, plot) that could not be written.
+    #[error("{}: {message}", path.display())]
+    Output {
+        /// The file.
+        path: PathBuf,
+        /// What the writer said.
+        message: String,
+    },
+
+    /// A file that could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// What is wrong with a `fix ID group powder/update keyword value ...` line.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FixCommandError {
+    /// The line starts with `fix` but not with `fix ID group powder/update`.
+    #[error("expected `fix ID group powder/update keyword value ...`, found style `{found}`")]
+    WrongStyle {
+        /// The token found where `powder/update` should be (empty when the line ended early).
+        found: String,
+    },
+    /// A keyword the command does not have.
+    #[error("unknown keyword `{keyword}`; allowed: {allowed}")]
+    UnknownKeyword {
+        /// The keyword as written.
+        keyword: String,
+        /// The keywords the command has.
+        allowed: &'static str,
+    },
+    /// A keyword at the end of the line with no value after it.
+    #[error("keyword `{keyword}` has no value; expected {expected}")]
+    MissingValue {
+        /// The keyword.
+        keyword: String,
+        /// What its value should be.
+        expected: &'static str,
+    },
+    /// A value that its keyword does not accept.
+    #[error("keyword `{keyword}` has bad value `{value}`; expected {expected}")]
+    BadValue {
+        /// The keyword.
+        keyword: String,
+        /// The value as written.
+        value: String,
+        /// What its value should be.
+        expected: &'static str,
+    },
+    /// The same keyword given twice in one line.
+    #[error("keyword `{keyword}` is given twice")]
+    Duplicate {
+        /// The keyword.
+        keyword: String,
+    },
+}

@@ -1,0 +1,356 @@
+//! The granule compaction law of `fix powder/update`, as pure `f64` maths.
+//!
+//! This module knows nothing of Rapier: it turns a history of dimensionless granule pressures
+//! into a history of relative densities. The coupling layer computes the pressure from contact
+//! forces and applies the density to colliders; everything here can be (and is) checked
+//! against closed forms on its own.
+//!
+//! # State
+//!
+//! | quantity | meaning | initial |
+//! |---|---|---|
+//! | `alpha` | relative density (solid fraction) of the granule, in `[alpha_min, 1]` | `alpha_min` |
+//! | `alpha_target` | value `alpha` relaxes toward | `alpha_min` |
+//! | `pressure.average` (`p`) | sliding average of the instantaneous pressure | 0 |
+//! | `pressure.max_lower` (`pl`) | pressure at which the granule sits on its elastic branch | 0 |
+//! | `pressure.max` (`pm`) | all-time maximum of `p` (lowered only by tension) | 0 |
+//!
+//! # One update with step `dt > 0` and instantaneous pressure `p_this`
+//!
+//! The instantaneous pressure is dimensionless, `p_this = sum_j F_ij / (4 pi r^2 Y)`, with
+//! `F_ij` the normal contact force on the granule (positive in compression); the coupling
+//! layer computes it.
+//!
+//! 1. Average: `w = min(1, dt / pressure_avg_time)` (1 when the time is 0),
+//!    `p = w p_this + (1 - w) p_average`.
+//! 2. Compressibility, with `omega = (alpha_target - alpha_min) / (1 - alpha_min)` and the
+//!    power `x^[n]` meaning `x^n` when `non_linear` and `x` otherwise:
+//!
+//!    | `use_hardening` | `c` |
+//!    |---|---|
+//!    | `no` | `c0` |
+//!    | `base` (`yes`) | `c0 (1 - h omega^[n])` |
+//!    | `exponent` | `c0^(1 - (h omega)^[n])` |
+//!    | `exponential` | `c0 exp(-1 - (h omega)^[n])` |
+//!
+//!    then `c = max(c, 0)`.
+//! 3. Branches, with `d` the dilatability:
+//!    - loading, `p > pm`: `alpha_target += c (p - pm)`, plus `d c (pm - pl)` first with
+//!      `elastic_dilation` (the elastic reload up to `pm`); then `pm = pl = p`;
+//!    - `elastic_dilation`, `p <= pm`: `alpha_target += d c (p - pl)`, `pl = p` (for `p < 0`
+//!      too);
+//!    - no `elastic_dilation`, `min(0, pl) <= p <= pm`: nothing but `pl = p`;
+//!    - no `elastic_dilation`, `p < min(0, pl)` (tension): with `drop = min(0, pl) - p`,
+//!      `alpha_target -= d c drop`, `pm = max(0, pm - drop)`, `pl = p`.
+//! 4. Clamp `alpha_target` to `[alpha_min, 1]`.
+//! 5. Relax with `rate = dt / alpha_relaxation_time` (unbounded when the time is 0): below
+//!    the target `alpha = max(alpha_target, alpha - rate)`; above it `alpha = alpha_target`,
+//!    or `min(alpha_target, alpha + rate)` with `slow_compression`.
+//!
+//! The increments of step 3 depend on the pressure path alone, not on how many steps it took
+//! (exactly so without hardening). Step 3 is explicit: `c` is evaluated before the increment.
+//! For base hardening (linear) the continuous law `d alpha / dp = c(alpha)` has the closed
+//! form of [`closed_form::base_hardening_alpha`], which the explicit update approaches at
+//! first order in the pressure increment per step.
+//!
+//! An update with a non-finite `p_this` or `dt`, or `dt <= 0`, is an error and leaves the
+//! state as it was; so does one whose result would not be finite. For finite input and a
+//! validated material every state stays finite and `alpha` stays in `[alpha_min, 1]`.
+//!
+//! # Where this reading departs from the manual page
+//!
+//! The manual page (`fix_powder_update.txt`) has typos and gaps; the project's exact reading
+//! is `MODEL.md`, which this module implements.
+//!
+//! | manual page statement | our reading | why |
+//! |---|---|---|
+//! | `p_this = sum f.n / (4 r pi Y)` | `sum F / (4 pi r^2 Y)` | with `r` the pressure would carry a length unit while `c` is dimensionless; `4 pi r^2` is the sphere's surface |
+//! | "if the previous maximum pressure exceeds the current particle pressure ... then the particle is compressed" | compress when `p > pm` | the printed condition is reversed: a granule compacts when the load exceeds what it has carried |
+//! | `alpha^n += alpha^(n-1) + c (p - pmax)` | `alpha_target += c (p - pm)` | `+=` of the previous value as well would double alpha each step |
+//! | `omega(alpha)` | `omega(alpha_target)` | the increment is applied to the target; with `slow_compression` alpha lags and `omega(alpha)` would make the result depend on the relaxation and the step count |
+//! | `w = dt / tau`, `p = p_this w + p (1 - w)` | `w = min(1, dt / tau)`, `w = 1` for `tau = 0` | `dt > tau` would give the old value a negative weight |
+//! | tension: `alpha += d c p`, `p_max = p_max - p` | `alpha_target -= d c (min(0, pl) - p)` only below the lowest tension yet, `pm = max(0, pm - drop)` | adding `d c p` every step makes dilation grow with the step count; `p_max - p` with `p < 0` would raise `p_max`, while re-compression should restart plastically at a lower pressure |
+//! | elastic dilation "below the previously experienced p_max" | the elastic branch `d c (p - pl)` for every `p <= pm`, negative `p` included | one reversible branch; reload at `d c` up to `pm` then plastic, as the page says |
+//! | no `c >= 0` statement; `h` "e.g. 0.5" | `c = max(c, 0)`; `h` in `[0, 1]` for `base` and `exponent`, `[0, inf)` for `exponential` | a granule never decompresses under rising load; `h > 1` would make base `c` negative and exponent `c` leave `[min(c0, 1), max(c0, 1)]` |
+//! | exponential `c exp(-1 - h omega)` | as printed | kept, though it gives `c0 / e` at `omega = 0` |
+//! | pressure vector components "average, max_lower, max_lower" | `average`, `max_lower`, `max` | the third is the all-time maximum |
+//! | defaults for `elastic_dilation`, `non_linear`: none | both `no` | off unless asked for |
+//! | `elastic_dilation`, `non_linear` listed as "value", not keyword | keywords like the others | the example line uses them as keywords |
+//! | a keyword given twice: unspecified | an error | a silently ignored value is a calibration error waiting to happen |
+//! | `r` of a particle | for a non-ball shape, the radius of the sphere of equal volume | the page knows only spheres |
+
+use crate::config::{Hardening, Material, Settings};
+use crate::error::PowderError;
+
+/// The pressure vector of a granule (the command's per-particle `pressure`), dimensionless.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PressureVector {
+    /// Sliding average `p` of the instantaneous pressure (component 1).
+    pub average: f64,
+    /// Pressure `pl` at which the granule now sits on its elastic branch (component 2).
+    pub max_lower: f64,
+    /// All-time maximum `pm` of `average`, the yield state (component 3).
+    pub max: f64,
+}
+
+/// A material and settings checked once and flattened for the per-granule update.
+///
+/// [`GranuleState::update`] builds one on every call (it validates); loops over many
+/// granules build it once and call [`GranuleState::step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawParams {
+    alpha_min: f64,
+    inv_span: f64,
+    c0: f64,
+    d: f64,
+    h: f64,
+    n: f64,
+    hardening: Hardening,
+    non_linear: bool,
+    elastic_dilation: bool,
+    slow_compression: bool,
+    pressure_avg_time: f64,
+    alpha_relaxation_time: f64,
+}
+
+impl LawParams {
+    /// Validates `material` with `settings` and flattens them.
+    pub fn new(material: &Material, settings: &Settings) -> Result<LawParams, PowderError> {
+        settings.validate()?;
+        material.validate(settings)?;
+        Ok(LawParams {
+            alpha_min: material.alpha_min,
+            inv_span: 1.0 / (1.0 - material.alpha_min),
+            c0: material.compressibility,
+            d: material.dilatability_or_zero(),
+            h: material.hardening.unwrap_or(0.0),
+            n: material.compression_exponent.unwrap_or(1.0),
+            hardening: settings.use_hardening,
+            non_linear: settings.non_linear,
+            elastic_dilation: settings.elastic_dilation,
+            slow_compression: settings.slow_compression,
+            pressure_avg_time: settings.pressure_avg_time,
+            alpha_relaxation_time: settings.alpha_relaxation_time,
+        })
+    }
+
+    /// The uncompressed relative density `alpha_min`.
+    pub fn alpha_min(&self) -> f64 {
+        self.alpha_min
+    }
+
+    /// The dilatability `d` (0 when the material has none).
+    pub fn dilatability(&self) -> f64 {
+        self.d
+    }
+
+    /// Whether the elastic branch is on.
+    pub fn elastic_dilation(&self) -> bool {
+        self.elastic_dilation
+    }
+
+    /// The compaction measure `omega = (alpha - alpha_min) / (1 - alpha_min)`, clamped to [0, 1].
+    pub fn omega(&self, alpha: f64) -> f64 {
+        ((alpha - self.alpha_min) * self.inv_span).clamp(0.0, 1.0)
+    }
+
+    /// The hardened compressibility `c(omega) >= 0` (step 2 of the update).
+    pub fn compressibility(&self, omega: f64) -> f64 {
+        let power = |x: f64| if self.non_linear { x.powf(self.n) } else { x };
+        let c = match self.hardening {
+            Hardening::No => self.c0,
+            Hardening::Base => self.c0 * (1.0 - self.h * power(omega)),
+            Hardening::Exponent => self.c0.powf(1.0 - power(self.h * omega)),
+            Hardening::Exponential => self.c0 * (-1.0 - power(self.h * omega)).exp(),
+        };
+        // `max` also maps a NaN (impossible for validated input) to 0.
+        c.max(0.0)
+    }
+}
+
+/// `a * b`, with 0 when either factor is 0 (so an infinite pressure difference times a zero
+/// compressibility is no change, not NaN).
+fn times(a: f64, b: f64) -> f64 {
+    if a == 0.0 || b == 0.0 { 0.0 } else { a * b }
+}
+
+/// The compaction state of one granule.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GranuleState {
+    alpha: f64,
+    alpha_target: f64,
+    pressure: PressureVector,
+}
+
+impl GranuleState {
+    /// An uncompressed granule: `alpha = alpha_target = alpha_min`, all pressures 0.
+    pub fn new(material: &Material) -> GranuleState {
+        GranuleState {
+            alpha: material.alpha_min,
+            alpha_target: material.alpha_min,
+            pressure: PressureVector::default(),
+        }
+    }
+
+    /// The relative density `alpha` of the granule.
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+
+    /// The value `alpha` relaxes toward.
+    pub fn alpha_target(&self) -> f64 {
+        self.alpha_target
+    }
+
+    /// The pressure vector (average, max_lower, max).
+    pub fn pressure(&self) -> PressureVector {
+        self.pressure
+    }
+
+    /// One update of the law with instantaneous pressure `p_this` over a step `dt` (s).
+    ///
+    /// Validates `material` and `settings` first (an out-of-range field is the error); loops
+    /// over many granules should validate once with [`LawParams::new`] and call
+    /// [`GranuleState::step`]. On any error the state is unchanged.
+    ///
+    /// ```
+    /// use rapier_powder::{GranuleState, Material, Settings};
+    /// let material = Material { hardening: None, ..Material::default() };
+    /// let settings = Settings::default(); // no hardening, instant compression
+    /// let mut g = GranuleState::new(&material);
+    /// g.update(0.004, 1e-4, &material, &Settings { pressure_avg_time: 0.0, ..settings })?;
+    /// // alpha = alpha_min + c0 (p - 0) = 0.5 + 50 * 0.004 = 0.7
+    /// assert!((g.alpha() - 0.7).abs() < 1e-12);
+    /// # Ok::<(), rapier_powder::PowderError>(())
+    /// ```
+    pub fn update(
+        &mut self,
+        p_this: f64,
+        dt: f64,
+        material: &Material,
+        settings: &Settings,
+    ) -> Result<(), PowderError> {
+        let params = LawParams::new(material, settings)?;
+        self.step(p_this, dt, &params)
+    }
+
+    /// [`GranuleState::update`] with a material already validated into `params`.
+    pub fn step(&mut self, p_this: f64, dt: f64, params: &LawParams) -> Result<(), PowderError> {
+        if !p_this.is_finite() {
+            return Err(PowderError::NonFinite {
+                quantity: "p_this",
+                value: p_this,
+            });
+        }
+        if !dt.is_finite() {
+            return Err(PowderError::NonFinite {
+                quantity: "dt",
+                value: dt,
+            });
+        }
+        if dt <= 0.0 {
+            return Err(PowderError::OutOfRange {
+                field: "dt",
+                value: dt,
+                allowed: "(0, inf) s",
+            });
+        }
+
+        let mut next = *self;
+        next.average_pressure(p_this, dt, params);
+        next.apply_branches(params);
+        next.relax(dt, params);
+
+        let PressureVector {
+            average,
+            max_lower,
+            max,
+        } = next.pressure;
+        if !average.is_finite() || !max_lower.is_finite() || !max.is_finite() {
+            return Err(PowderError::NonFinite {
+                quantity: "pressure average",
+                value: average,
+            });
+        }
+        *self = next;
+        Ok(())
+    }
+
+    /// Step 1: the sliding average.
+    fn average_pressure(&mut self, p_this: f64, dt: f64, params: &LawParams) {
+        let tau = params.pressure_avg_time;
+        self.pressure.average = if tau == 0.0 || dt >= tau {
+            p_this
+        } else {
+            let w = dt / tau;
+            w * p_this + (1.0 - w) * self.pressure.average
+        };
+    }
+
+    /// Steps 2 to 4: compressibility, the branches and the clamp of the target.
+    fn apply_branches(&mut self, params: &LawParams) {
+        let p = self.pressure.average;
+        let pl = self.pressure.max_lower;
+        let pm = self.pressure.max;
+        let c = params.compressibility(params.omega(self.alpha_target));
+        let dc = times(params.d, c);
+
+        if p > pm {
+            let mut increment = times(c, p - pm);
+            if params.elastic_dilation {
+                increment += times(dc, pm - pl);
+            }
+            self.alpha_target += increment;
+            self.pressure.max = p;
+        } else if params.elastic_dilation {
+            self.alpha_target += times(dc, p - pl);
+        } else {
+            let floor = pl.min(0.0);
+            if p < floor {
+                let drop = floor - p;
+                self.alpha_target -= times(dc, drop);
+                self.pressure.max = (pm - drop).max(0.0);
+            }
+        }
+        self.pressure.max_lower = p;
+        // Increments are finite or +-inf (never NaN), so the clamp always lands in range.
+        self.alpha_target = self.alpha_target.clamp(params.alpha_min, 1.0);
+    }
+
+    /// Step 5: relaxation of alpha toward its target.
+    fn relax(&mut self, dt: f64, params: &LawParams) {
+        let tau = params.alpha_relaxation_time;
+        let rate = if tau == 0.0 { f64::INFINITY } else { dt / tau };
+        let target = self.alpha_target;
+        if target < self.alpha {
+            self.alpha = target.max(self.alpha - rate);
+        } else if target > self.alpha {
+            self.alpha = if params.slow_compression {
+                target.min(self.alpha + rate)
+            } else {
+                target
+            };
+        }
+    }
+}
+
+/// Exact solutions of the continuous law `d alpha / dp = c(alpha)` on monotonic loading from
+/// an uncompressed state (pressure measured from 0), for tests and accuracy studies.
+pub mod closed_form {
+    /// No hardening: `alpha = min(1, alpha_min + c0 p)` for `p >= 0`.
+    pub fn no_hardening_alpha(p: f64, alpha_min: f64, c0: f64) -> f64 {
+        (alpha_min + c0 * p.max(0.0)).min(1.0)
+    }
+
+    /// Base hardening, linear: `omega(p) = (1 - exp(-h c0 p / (1 - alpha_min))) / h`, so
+    /// `alpha = alpha_min + (1 - alpha_min) min(1, omega)` (`omega = c0 p / (1 - alpha_min)`
+    /// in the limit `h -> 0`).
+    ///
+    /// Derivation: `d omega / dp = c0 (1 - h omega) / (1 - alpha_min)` with `omega(0) = 0`.
+    pub fn base_hardening_alpha(p: f64, alpha_min: f64, c0: f64, h: f64) -> f64 {
+        let span = 1.0 - alpha_min;
+        let x = c0 * p.max(0.0) / span;
+        let omega = if h == 0.0 { x } else { -(-h * x).exp_m1() / h };
+        alpha_min + span * omega.min(1.0)
+    }
+}

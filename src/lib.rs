@@ -1,0 +1,62 @@
+//! # rapier-powder
+//!
+//! Plastic powder compaction for [Rapier](https://rapier.rs) rigid-body worlds: the DEM
+//! command `fix powder/update` (tabletting, uniaxial die compaction) re-implemented as a
+//! plugin that runs after each Rapier step.
+//!
+//! Each granule carries a relative density `alpha` in `[alpha_min, 1]`. Contact forces give it
+//! a dimensionless pressure; the compaction law raises `alpha` when the pressure exceeds what
+//! the granule has carried before, and the granule's collider shrinks to match while its mass
+//! stays exactly the same.
+//!
+//! # Layers
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`law`] | the per-granule compaction law in pure `f64` maths, no Rapier types |
+//! | [`config`] | [`Material`] and [`Settings`], RON loading, the command-line parser, validation |
+//! | [`error`] | [`PowderError`], the one structured error type |
+//! | `report` (feature `report`) | CSV and PNG output for drivers and examples |
+//!
+//! # Units
+//!
+//! SI throughout: metres, seconds, kilograms, pascals. The pressure the law sees is
+//! dimensionless (force over `4 pi r^2 Y`); compressibility, dilatability and hardening are
+//! dimensionless too.
+//!
+//! # Quick start: one granule along a pressure path
+//!
+//! ```
+//! use rapier_powder::{GranuleState, Material, Settings};
+//! let settings = Settings::from_fix_command("fix powder all powder/update use_hardening yes")?;
+//! let material = Material::default();
+//! let mut granule = GranuleState::new(&material);
+//! for step in 1..=100 {
+//!     let p = 1e-4 * step as f64; // a rising dimensionless pressure
+//!     granule.update(p, 1e-3, &material, &settings)?;
+//! }
+//! assert!(granule.alpha() > material.alpha_min && granule.alpha() <= 1.0);
+//! # Ok::<(), rapier_powder::PowderError>(())
+//! ```
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod error;
+pub mod law;
+#[cfg(feature = "report")]
+pub mod report;
+
+pub use config::{Hardening, Material, Settings};
+pub use error::{FixCommandError, PowderError};
+pub use law::{GranuleState, LawParams, PressureVector};
+
+/// The Rapier version this crate is built against (rapier3d 0.36), re-exported so users and
+/// the crate share one copy; `rapier::na` is its nalgebra.
+pub use rapier3d as rapier;
+
+/// The names most programs need.
+pub mod prelude {
+    pub use crate::config::{Hardening, Material, Settings};
+    pub use crate::error::PowderError;
+    pub use crate::law::{GranuleState, LawParams, PressureVector};
+}
