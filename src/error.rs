@@ -39,6 +39,47 @@ pub enum PowderError {
         value: f64,
     },
 
+    /// A collider handle that is not in the collider set.
+    #[error("collider {collider:?} (index, generation) is not in the collider set")]
+    UnknownCollider {
+        /// The handle's (index, generation).
+        collider: (u32, u32),
+    },
+
+    /// A granule collider must be attached to a rigid body (its mass moves with it).
+    #[error(
+        "collider {collider:?} (index, generation) has no parent rigid body; granules need one"
+    )]
+    NoParentBody {
+        /// The handle's (index, generation).
+        collider: (u32, u32),
+    },
+
+    /// A collider registered twice.
+    #[error("collider {collider:?} (index, generation) is already a granule")]
+    AlreadyGranule {
+        /// The handle's (index, generation).
+        collider: (u32, u32),
+    },
+
+    /// A shape the plugin cannot rescale.
+    #[error(
+        "collider {collider:?} has shape {shape}; granules may be Ball, Cuboid, Capsule, Cylinder or ConvexPolyhedron"
+    )]
+    UnsupportedShape {
+        /// The handle's (index, generation).
+        collider: (u32, u32),
+        /// The shape type found.
+        shape: String,
+    },
+
+    /// A material id that was never registered.
+    #[error("material id {id} is not registered")]
+    UnknownMaterial {
+        /// The id.
+        id: usize,
+    },
+
     /// A `fix ... powder/update` command line that does not parse.
     #[error("fix command: {0}")]
     FixCommand(#[from] FixCommandError),

@@ -16,6 +16,8 @@
 //! | [`law`] | the per-granule compaction law in pure `f64` maths, no Rapier types |
 //! | [`config`] | [`Material`] and [`Settings`], RON loading, the command-line parser, validation |
 //! | [`error`] | [`PowderError`], the one structured error type |
+//! | [`pressure`] | contact manifolds in, per-granule normal-force sums out |
+//! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
 //! | `report` (feature `report`) | CSV and PNG output for drivers and examples |
 //!
 //! # Units
@@ -41,12 +43,18 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod coupling;
 pub mod error;
 pub mod law;
+pub mod pressure;
 #[cfg(feature = "report")]
 pub mod report;
 
 pub use config::{Hardening, Material, Settings};
+pub use coupling::{
+    CouplingConfig, GranuleInfo, MaterialId, PowderPipeline, RadiusMapping, RapierSets, StepReport,
+    Totals,
+};
 pub use error::{FixCommandError, PowderError};
 pub use law::{GranuleState, LawParams, PressureVector};
 
@@ -57,6 +65,9 @@ pub use rapier3d as rapier;
 /// The names most programs need.
 pub mod prelude {
     pub use crate::config::{Hardening, Material, Settings};
+    pub use crate::coupling::{
+        CouplingConfig, MaterialId, PowderPipeline, RadiusMapping, RapierSets,
+    };
     pub use crate::error::PowderError;
     pub use crate::law::{GranuleState, LawParams, PressureVector};
 }

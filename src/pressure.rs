@@ -1,0 +1,228 @@
+//! Contact manifolds in, per-granule normal-force sums out.
+//!
+//! One pass over the narrow phase's contact pairs after a Rapier step. For every pair with at
+//! least one granule, the normal force of each manifold the solver actually used
+//! ([`ContactPair::solver_manifolds`], which are the contact clusters when clustering merged
+//! manifolds) is the sum of the impulses of that manifold's *solver contacts* divided by the
+//! full step `dt`:
+//!
+//! | quantity | formula | unit |
+//! |---|---|---|
+//! | pair normal force | `F_ij = sum_solver_contacts impulse / dt` | N |
+//! | granule force sum | `F_i = sum_j F_ij` (compression positive) | N |
+//! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`) | N/m |
+//! | relief stiffness | `K_i = sum_j k_ij (1 + [j is a granule])` | N/m |
+//! | overlap | `max(0, -(x2 - x1) . n)` of the solver contact points, over the smaller granule radius | - |
+//!
+//! Facts about rapier3d 0.36.1 this relies on (checked in its source): `ContactData::impulse`
+//! of a solver contact is the normal impulse of the whole step, summed over substeps; only the
+//! points referenced by the manifold's `solver_contacts` were solved this step (others may
+//! hold stale impulses); contacts with a fixed body use `static_contact_softness`, all others
+//! (kinematic punches included) `contact_softness`. The frequency `f` is the softness's
+//! natural frequency. `K_i` is what the granule's own shrink `dr` relieves: each contact
+//! loses `k_ij dr`, twice that when the neighbour is a granule that shrinks alike in the
+//! same step.
+
+use rapier3d::geometry::{ColliderHandle, ColliderSet, NarrowPhase};
+use rapier3d::math::Vector;
+use rapier3d::prelude::{IntegrationParameters, RigidBodySet};
+
+/// A dense `ColliderHandle -> granule index` table, indexed by the handle's arena slot and
+/// checked against its generation (no hashing in per-step loops).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct HandleIndex {
+    slots: Vec<(u32, u32)>,
+}
+
+const NONE: u32 = u32::MAX;
+
+impl HandleIndex {
+    pub(crate) fn get(&self, handle: ColliderHandle) -> Option<usize> {
+        let (slot, generation) = handle.into_raw_parts();
+        match self.slots.get(slot as usize) {
+            Some(&(g, i)) if i != NONE && g == generation => Some(i as usize),
+            _ => None,
+        }
+    }
+
+    pub(crate) fn insert(&mut self, handle: ColliderHandle, index: usize) {
+        let (slot, generation) = handle.into_raw_parts();
+        let slot = slot as usize;
+        if self.slots.len() <= slot {
+            self.slots.resize(slot + 1, (0, NONE));
+        }
+        self.slots[slot] = (generation, index as u32);
+    }
+
+    pub(crate) fn rebuild(&mut self, handles: &[ColliderHandle]) {
+        self.slots.iter_mut().for_each(|s| *s = (0, NONE));
+        for (i, &h) in handles.iter().enumerate() {
+            self.insert(h, i);
+        }
+    }
+}
+
+/// The force on one collider that is not a granule, from the granules touching it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundaryForce {
+    /// The collider (a wall, a punch, any non-granule body's collider).
+    pub collider: ColliderHandle,
+    /// The total contact force the granules exert on it, N, world frame.
+    pub force: [f64; 3],
+    /// The sum of the normal-force magnitudes, N.
+    pub normal_force_sum: f64,
+    /// How many solver contacts carried it.
+    pub contacts: usize,
+}
+
+/// What one gather pass measured, besides the per-granule arrays.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct GatherOutput {
+    pub(crate) boundary: Vec<BoundaryForce>,
+    pub(crate) max_overlap: f64,
+    pub(crate) overlap_sum: f64,
+    pub(crate) overlap_count: usize,
+}
+
+/// The per-granule inputs of the gather.
+pub(crate) struct GranuleView<'a> {
+    pub(crate) index: &'a HandleIndex,
+    pub(crate) mass: &'a [f64],
+    pub(crate) radius: &'a [f64],
+}
+
+/// Zeroes `force` and `stiffness` and fills them from the narrow phase.
+pub(crate) fn gather(
+    granules: &GranuleView<'_>,
+    narrow_phase: &NarrowPhase,
+    colliders: &ColliderSet,
+    bodies: &RigidBodySet,
+    params: &IntegrationParameters,
+    force: &mut [f64],
+    stiffness: &mut [f64],
+) -> GatherOutput {
+    force.iter_mut().for_each(|f| *f = 0.0);
+    stiffness.iter_mut().for_each(|k| *k = 0.0);
+    let mut out = GatherOutput::default();
+    if params.dt <= 0.0 {
+        return out;
+    }
+    let inv_dt = 1.0 / params.dt as f64;
+    let omega = |f: f32| (2.0 * std::f64::consts::PI * f as f64).powi(2);
+    let omega_dynamic = omega(params.contact_softness.natural_frequency);
+    let omega_static = omega(params.static_contact_softness.natural_frequency);
+
+    for pair in narrow_phase.contact_pairs() {
+        let g1 = granules.index.get(pair.collider1);
+        let g2 = granules.index.get(pair.collider2);
+        if g1.is_none() && g2.is_none() {
+            continue;
+        }
+        let mut impulse = 0.0f64;
+        let mut impulse_vector = [0.0f64; 3];
+        let mut contacts = 0usize;
+        let mut deepest = 0.0f64;
+        for manifold in pair.solver_manifolds() {
+            let normal: Vector = manifold.data.normal;
+            for contact in &manifold.data.solver_contacts {
+                let id = contact.contact_indices()[0] as usize;
+                let Some(point) = manifold.points.get(id) else {
+                    continue;
+                };
+                let j = point.data.impulse as f64;
+                impulse += j;
+                for (a, n) in impulse_vector.iter_mut().zip(normal.to_array()) {
+                    *a += j * n as f64;
+                }
+                contacts += 1;
+                let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
+                let separation = (p2 - p1).dot(normal) as f64;
+                deepest = deepest.max(-separation);
+            }
+        }
+        if contacts == 0 {
+            continue;
+        }
+        let normal_force = impulse * inv_dt;
+
+        // Overlap relative to the smaller granule radius of the pair.
+        let r = match (g1, g2) {
+            (Some(a), Some(b)) => granules.radius[a].min(granules.radius[b]),
+            (Some(a), None) | (None, Some(a)) => granules.radius[a],
+            (None, None) => unreachable!("skipped above"),
+        };
+        let overlap = deepest / r;
+        out.max_overlap = out.max_overlap.max(overlap);
+        out.overlap_sum += overlap;
+        out.overlap_count += 1;
+
+        // The pair's spring: reduced mass, and the softness of the solver's choice.
+        let other_mass_and_fixed = |h: ColliderHandle| -> (f64, bool) {
+            let body = colliders
+                .get(h)
+                .and_then(|c| c.parent())
+                .and_then(|b| bodies.get(b));
+            match body {
+                Some(b) if b.is_dynamic() && !b.is_sleeping() => (b.mass() as f64, false),
+                Some(b) if b.is_kinematic() => (f64::INFINITY, false),
+                _ => (f64::INFINITY, true),
+            }
+        };
+        let mass_of = |g: Option<usize>, h: ColliderHandle| match g {
+            Some(i) => (granules.mass[i], false),
+            None => other_mass_and_fixed(h),
+        };
+        let (m1, fixed1) = mass_of(g1, pair.collider1);
+        let (m2, fixed2) = mass_of(g2, pair.collider2);
+        let m_eff = if m1.is_infinite() {
+            m2
+        } else if m2.is_infinite() {
+            m1
+        } else {
+            m1 * m2 / (m1 + m2)
+        };
+        let k = m_eff
+            * if fixed1 || fixed2 {
+                omega_static
+            } else {
+                omega_dynamic
+            };
+        let relief = if g1.is_some() && g2.is_some() {
+            2.0 * k
+        } else {
+            k
+        };
+        for g in [g1, g2].into_iter().flatten() {
+            force[g] += normal_force;
+            stiffness[g] += relief;
+        }
+
+        // A boundary collider gets the force the granule pushes it with: the impulse on
+        // collider 1 is along -normal, on collider 2 along +normal.
+        let boundary = match (g1, g2) {
+            (Some(_), None) => Some((pair.collider2, 1.0)),
+            (None, Some(_)) => Some((pair.collider1, -1.0)),
+            _ => None,
+        };
+        if let Some((collider, sign)) = boundary {
+            let f = impulse_vector.map(|v| sign * v * inv_dt);
+            match out.boundary.iter_mut().find(|b| b.collider == collider) {
+                Some(b) => {
+                    for (a, v) in b.force.iter_mut().zip(f) {
+                        *a += v;
+                    }
+                    b.normal_force_sum += normal_force;
+                    b.contacts += contacts;
+                }
+                None => out.boundary.push(BoundaryForce {
+                    collider,
+                    force: f,
+                    normal_force_sum: normal_force,
+                    contacts,
+                }),
+            }
+        }
+    }
+    out.boundary.sort_by_key(|b| b.collider.into_raw_parts());
+    out
+}

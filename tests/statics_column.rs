@@ -1,0 +1,63 @@
+//! Statics of the pressure: a column of resting balls in a square tube under gravity.
+//!
+//! Ball k (0 at the bottom) of N carries the weight of the N - 1 - k balls above it and is
+//! held by N - k ball weights from below, so its gathered normal-force sum is
+//! `F_k = (2 (N - k) - 1) m g`. The pressure the law is fed is `F_k / (4 pi r^2 s Y)`.
+mod common;
+
+use approx::assert_relative_eq;
+use rapier_powder::{CouplingConfig, Material, Settings};
+
+#[test]
+fn resting_column_reads_the_weight_it_carries() {
+    const N: usize = 8;
+    let r = 0.01f32;
+    let g = 9.81f32;
+    let mut w = common::world(1e-3, 500.0, g);
+    let floor = common::tube(&mut w, 1.02 * r, 2.0 * r * N as f32 + 0.1);
+    // c0 = 0: the granules never compact, so the column is a pure statics problem.
+    let material = Material {
+        compressibility: 0.0,
+        ..Material::default()
+    };
+    let config = CouplingConfig {
+        force_scale: 1e-6,
+        ..CouplingConfig::default()
+    };
+    let settings = Settings {
+        pressure_avg_time: 0.0,
+        ..Settings::default()
+    };
+    let (mut powder, mat) = common::powder(settings, config, material);
+    for k in 0..N {
+        let (_, c) = common::ball(&mut w, r, [0.0, r * (1.0 + 2.0 * k as f32), 0.0]);
+        powder
+            .add_granule(c, mat, &mut w.colliders, &mut w.bodies)
+            .unwrap();
+    }
+    for _ in 0..3000 {
+        common::step(&mut w, &mut powder);
+    }
+
+    let m = powder.granule(0).unwrap().mass;
+    // mass = alpha_min rho_s 4/3 pi r^3 = 0.5 * 1560 * 4.18879e-6 = 3.2673e-3 kg
+    assert_relative_eq!(
+        m,
+        0.5 * 1560.0 * 4.0 / 3.0 * std::f64::consts::PI * 1e-6,
+        max_relative = 1e-6
+    );
+    let weight = m * g as f64;
+    for k in 0..N {
+        let info = powder.granule(k).unwrap();
+        let expected = (2.0 * (N - k) as f64 - 1.0) * weight;
+        assert_relative_eq!(info.contact_force, expected, max_relative = 1e-3);
+        let y = material.youngs_modulus * config.force_scale;
+        let p = info.contact_force / (4.0 * std::f64::consts::PI * info.radius.powi(2) * y);
+        assert_relative_eq!(info.p_this, p, max_relative = 1e-12);
+        assert_relative_eq!(info.pressure.average, p, max_relative = 1e-12);
+    }
+    // The floor carries the whole column, straight down.
+    let f = powder.force_on(floor);
+    assert_relative_eq!(-f[1], N as f64 * weight, max_relative = 1e-3);
+    assert!(f[0].abs() < 1e-3 * weight && f[2].abs() < 1e-3 * weight);
+}
