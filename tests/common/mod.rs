@@ -1,6 +1,8 @@
 //! Scene builders shared by the coupling tests.
 #![allow(dead_code)]
 
+pub mod bed;
+
 use rapier_powder::rapier::prelude::*;
 use rapier_powder::{CouplingConfig, Material, PowderPipeline, Settings};
 

@@ -1,0 +1,53 @@
+//! Force balance: a dynamic punch pressed by a constant force onto a confined bed.
+//!
+//! At rest the granules push the punch up with exactly the applied force, and with
+//! frictionless walls the floor carries the punch force plus the granules' weight.
+mod common;
+
+use approx::assert_relative_eq;
+use rapier_powder::rapier::prelude::*;
+use rapier_powder::{CouplingConfig, Material, Settings};
+
+#[test]
+fn punch_force_equals_what_the_granules_carry() {
+    let g = 9.81f32;
+    let mut w = common::world(5e-4, 400.0, g);
+    let config = CouplingConfig {
+        force_scale: 1e-4,
+        ..CouplingConfig::default()
+    };
+    let settings = Settings {
+        pressure_avg_time: 0.0,
+        alpha_relaxation_time: 0.0,
+        ..Settings::default()
+    };
+    let (mut powder, mat) = common::powder(
+        settings,
+        config,
+        Material {
+            hardening: None,
+            ..Material::default()
+        },
+    );
+    let bed = common::bed::bed(&mut w, &mut powder, mat, 5, 4, 0.01, 0.05, false);
+    let applied = 20.0f32;
+    w.bodies[bed.punch_body].add_force(Vector::new(0.0, -applied, 0.0), true);
+    let mut max_alpha = 0.0f64;
+    for _ in 0..6000 {
+        common::step(&mut w, &mut powder);
+        max_alpha = max_alpha.max(powder.totals().max_alpha);
+    }
+    // Still at rest: the punch has stopped.
+    let v = w.bodies[bed.punch_body].linvel();
+    assert!(v.length() < 1e-4, "punch still moving at {v:?}");
+    assert!(
+        max_alpha > 0.55,
+        "the bed compacted (max alpha {max_alpha})"
+    );
+
+    let on_punch = powder.force_on(bed.punch);
+    assert_relative_eq!(on_punch[1], applied as f64, max_relative = 1e-3);
+    let weight: f64 = powder.totals().mass * g as f64;
+    let on_floor = powder.force_on(bed.floor);
+    assert_relative_eq!(-on_floor[1], applied as f64 + weight, max_relative = 1e-3);
+}
