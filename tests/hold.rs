@@ -1,0 +1,120 @@
+//! Hold: a kinematic punch compacts a confined bed, decelerates onto its stop and holds.
+//! The held punch keeps its force (the coupled update does not overshoot), and the
+//! step-to-step force noise during steady compaction is small.
+mod common;
+
+use rapier_powder::rapier::prelude::*;
+use rapier_powder::{CouplingConfig, Material, PowderPipeline, RadiusMapping, Settings};
+
+struct Press {
+    forces: Vec<f64>,
+    hold_start: usize,
+    compaction: std::ops::Range<usize>,
+    max_alpha: f64,
+}
+
+fn press(return_mapping: bool) -> Press {
+    let mut w = common::world(5e-4, 400.0, 0.0);
+    let config = CouplingConfig {
+        force_scale: 1e-4,
+        radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
+        return_mapping,
+        ..CouplingConfig::default()
+    };
+    let settings = Settings {
+        pressure_avg_time: 0.0,
+        alpha_relaxation_time: 0.0,
+        ..Settings::default()
+    };
+    let (mut powder, mat): (PowderPipeline, _) =
+        common::powder(settings, config, Material::default());
+    let bed = common::bed::bed(&mut w, &mut powder, mat, 4, 4, 0.01, 1.0, true);
+    let r = bed.radius;
+    // Lower the punch onto the bed until it touches.
+    let speed = 0.002 * r; // travel per step
+    let mut y = w.bodies[bed.punch_body].translation().y;
+    let mut forces = Vec::new();
+    let mut touched = None;
+    let mut stop = f32::NAN;
+    let mut hold_start = 0;
+    for step in 0..12_000 {
+        let f = powder.force_on(bed.punch)[1];
+        if touched.is_none() && f > 0.5 {
+            touched = Some(step);
+            stop = y - 3.0 * r; // compaction stroke
+        }
+        let travel = if touched.is_some() {
+            (speed).min((y - stop).max(0.0) / 50.0)
+        } else {
+            5.0 * speed
+        };
+        if hold_start == 0 && touched.is_some() && y - stop < 1e-4 * r {
+            hold_start = step;
+        }
+        if hold_start > 0 && step >= hold_start + 1000 {
+            break;
+        }
+        y -= travel;
+        w.bodies[bed.punch_body].set_next_kinematic_translation(Vector::new(0.0, y, 0.0));
+        common::step(&mut w, &mut powder);
+        forces.push(powder.force_on(bed.punch)[1]);
+    }
+    let t0 = touched.expect("punch touched the bed");
+    assert!(hold_start > 0, "punch reached its stop");
+    Press {
+        forces,
+        hold_start,
+        compaction: (t0 + 200)..(t0 + 1200),
+        max_alpha: powder.totals().max_alpha,
+    }
+}
+
+#[test]
+fn held_punch_keeps_its_load() {
+    let run = press(true);
+    assert!(
+        run.max_alpha > 0.6,
+        "the bed compacted (max alpha {})",
+        run.max_alpha
+    );
+    let f_hold = run.forces[run.hold_start];
+    let f_end = *run.forces.last().unwrap();
+    eprintln!("force at stop {f_hold:.3} N, after 1000 held steps {f_end:.3} N");
+    assert!(f_hold > 1.0);
+    assert!(
+        (f_end - f_hold).abs() < 0.1 * f_hold,
+        "held force went from {f_hold} to {f_end}"
+    );
+
+    // Step-to-step noise while compacting: rms of the relative change (measured 0.054 on
+    // this 64-granule bed, where rearrangements make part of it).
+    let noise = force_noise(&run);
+    eprintln!("rms step-to-step force change during compaction: {noise:.4}");
+    assert!(noise < 0.10, "force noise {noise}");
+}
+
+/// rms of the relative step-to-step change of the punch force while compacting.
+fn force_noise(run: &Press) -> f64 {
+    let w = &run.forces[run.compaction.clone()];
+    let sum: f64 = w
+        .windows(2)
+        .map(|p| ((p[1] - p[0]) / p[0].abs().max(p[1].abs()).max(1e-9)).powi(2))
+        .sum();
+    (sum / (w.len() - 1) as f64).sqrt()
+}
+
+/// Why the coupled update exists: fed the pressure measured before the shrink, the same press
+/// loses its load step after step while compacting (measured: force dropping to zero, rms
+/// step-to-step change near 1) and ends far softer at the same stroke.
+#[test]
+fn explicit_scheme_overshoots() {
+    let coupled = press(true);
+    let explicit = press(false);
+    let (nc, ne) = (force_noise(&coupled), force_noise(&explicit));
+    eprintln!("force noise: coupled {nc:.4}, explicit {ne:.4}");
+    assert!(ne > 3.0 * nc, "explicit noise {ne} vs coupled {nc}");
+    let fc = coupled.forces[coupled.hold_start];
+    let fe = explicit.forces[explicit.hold_start];
+    eprintln!("force at the stop: coupled {fc:.3} N, explicit {fe:.3} N");
+    assert!(fe < fc);
+}
