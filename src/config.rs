@@ -413,12 +413,13 @@ pub(crate) fn ron_from_str<T: DeserializeOwned>(
         .from_str(text)
         .map_err(|source| PowderError::Ron {
             path: path.map(Path::to_path_buf),
-            source,
+            source: Box::new(source),
         })
 }
 
-/// Reads and deserializes a RON file.
-pub(crate) fn ron_from_file<T: DeserializeOwned>(path: &Path) -> Result<T, PowderError> {
+/// Reads and deserializes a RON file the way the crate's own types are read (bare values for
+/// optional fields), with errors that name the file; for drivers' own input types.
+pub fn ron_from_file<T: DeserializeOwned>(path: &Path) -> Result<T, PowderError> {
     let text = std::fs::read_to_string(path).map_err(|source| PowderError::Io {
         path: path.to_path_buf(),
         source,

@@ -546,50 +546,40 @@ impl PowderPipeline {
     /// does not depend on the thread count: every granule is independent.
     fn run_law(&mut self, dt: f64) -> Result<(), PowderError> {
         let materials = &self.materials;
+        let (force, stiffness, radius) = (&self.force, &self.stiffness, &self.radius);
+        let material_of = &self.material_of;
         let scale = self.config.force_scale;
         let return_mapping = self.config.return_mapping;
-        let work = |(((state, p_this), &m), ((&force, &stiffness), &r)): (
-            ((&mut GranuleState, &mut f64), &u32),
-            ((&f64, &f64), &f64),
-        )|
-         -> Result<(), PowderError> {
-            let entry = &materials[m as usize];
+        let work = |(i, (state, p_this)): (usize, (&mut GranuleState, &mut f64))| {
+            let entry = &materials[material_of[i] as usize];
             let granule = Granule {
-                force,
-                stiffness,
-                radius: r,
+                force: force[i],
+                stiffness: stiffness[i],
+                radius: radius[i],
                 modulus: scale * entry.material.youngs_modulus,
                 beta: entry.beta,
             };
             let p = if return_mapping {
                 granule.consistent_pressure(state, dt, &entry.params)
             } else {
-                granule.pressure_at(r)
+                granule.pressure_at(radius[i])
             };
             state.step(p, dt, &entry.params)?;
             *p_this = p;
-            Ok(())
+            Ok::<(), PowderError>(())
         };
-        let inputs = self.force.iter().zip(&self.stiffness).zip(&self.radius);
-        let targets = self
-            .state
-            .iter_mut()
-            .zip(self.p_this.iter_mut())
-            .zip(&self.material_of);
         if self.handles.len() >= self.config.parallel_threshold {
-            let inputs = self
-                .force
-                .par_iter()
-                .zip(&self.stiffness)
-                .zip(self.radius.par_iter());
             self.state
                 .par_iter_mut()
                 .zip(self.p_this.par_iter_mut())
-                .zip(&self.material_of)
-                .zip(inputs)
+                .enumerate()
                 .try_for_each(work)
         } else {
-            targets.zip(inputs).try_for_each(work)
+            self.state
+                .iter_mut()
+                .zip(self.p_this.iter_mut())
+                .enumerate()
+                .try_for_each(work)
         }
     }
 
@@ -627,10 +617,10 @@ impl PowderPipeline {
             }
             self.radius[i] = r_new;
             resized += 1;
-            if let Some(rb) = co.parent().and_then(|b| bodies.get_mut(b)) {
-                if rb.is_sleeping() {
-                    rb.wake_up(true);
-                }
+            if let Some(rb) = co.parent().and_then(|b| bodies.get_mut(b))
+                && rb.is_sleeping()
+            {
+                rb.wake_up(true);
             }
         }
         resized

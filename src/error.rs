@@ -91,7 +91,7 @@ pub enum PowderError {
         path: Option<PathBuf>,
         /// What RON said, with line and column.
         #[source]
-        source: ron::error::SpannedError,
+        source: Box<ron::error::SpannedError>,
     },
 
     /// An output file (CSV, plot) that could not be written.

@@ -266,11 +266,14 @@ impl GranuleState {
             max_lower,
             max,
         } = next.pressure;
-        if !average.is_finite() || !max_lower.is_finite() || !max.is_finite() {
-            return Err(PowderError::NonFinite {
-                quantity: "pressure average",
-                value: average,
-            });
+        for (quantity, value) in [
+            ("pressure.average", average),
+            ("pressure.max_lower", max_lower),
+            ("pressure.max", max),
+        ] {
+            if !value.is_finite() {
+                return Err(PowderError::NonFinite { quantity, value });
+            }
         }
         *self = next;
         Ok(())

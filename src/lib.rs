@@ -18,6 +18,7 @@
 //! | [`error`] | [`PowderError`], the one structured error type |
 //! | [`pressure`] | contact manifolds in, per-granule normal-force sums out |
 //! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
+//! | [`scene`] | ready-made test scenes (a square die bed) and a world tuned for compaction |
 //! | `report` (feature `report`) | CSV and PNG output for drivers and examples |
 //!
 //! # Units
@@ -49,6 +50,7 @@ pub mod law;
 pub mod pressure;
 #[cfg(feature = "report")]
 pub mod report;
+pub mod scene;
 
 pub use config::{Hardening, Material, Settings};
 pub use coupling::{

@@ -29,7 +29,7 @@ fn press(return_mapping: bool) -> Press {
     let (mut powder, mat): (PowderPipeline, _) =
         common::powder(settings, config, Material::default());
     let bed = common::bed::bed(&mut w, &mut powder, mat, 4, 4, 0.01, 1.0, true);
-    let r = bed.radius;
+    let r = 0.01f32;
     // Lower the punch onto the bed until it touches.
     let speed = 0.002 * r; // travel per step
     let mut y = w.bodies[bed.punch_body].translation().y;

@@ -1,0 +1,173 @@
+//! Small ready-made scenes: a square die of frictionless walls filled with a jittered lattice
+//! of balls, with a punch plate above them.
+//!
+//! Tests, benchmarks and studies share this builder, so a figure measured on it means the same
+//! scene everywhere. (The cylindrical punch press with its phases is a separate module.)
+
+use rapier3d::prelude::*;
+
+use crate::coupling::{MaterialId, PowderPipeline};
+use crate::error::PowderError;
+
+/// A square die bed: `n_side x n_side x layers` balls of radius `radius_m`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxBed {
+    /// Balls along each horizontal side.
+    pub n_side: usize,
+    /// Layers of balls.
+    pub layers: usize,
+    /// Ball radius, m.
+    pub radius_m: f32,
+    /// Mass of the punch plate, kg.
+    pub punch_mass_kg: f32,
+    /// A kinematic, position-based punch (else dynamic, without gravity, rotations locked).
+    pub kinematic_punch: bool,
+    /// Seed of the deterministic jitter of the lattice (up to 5% of the radius).
+    pub seed: u64,
+}
+
+impl Default for BoxBed {
+    fn default() -> Self {
+        BoxBed {
+            n_side: 4,
+            layers: 4,
+            radius_m: 0.01,
+            punch_mass_kg: 0.05,
+            kinematic_punch: false,
+            seed: 12345,
+        }
+    }
+}
+
+/// The handles of a built [`BoxBed`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxBedHandles {
+    /// The floor's collider.
+    pub floor: ColliderHandle,
+    /// The punch's body.
+    pub punch_body: RigidBodyHandle,
+    /// The punch's collider.
+    pub punch: ColliderHandle,
+    /// Inner half width of the die, m.
+    pub half_width: f32,
+}
+
+/// A fixed frictionless box wall (the `Min` combine rule makes it frictionless whatever the
+/// granule's friction).
+pub fn frictionless_wall(
+    world: &mut PhysicsWorld,
+    half: [f32; 3],
+    centre: [f32; 3],
+) -> ColliderHandle {
+    let (_, c) = world.insert(
+        RigidBodyBuilder::fixed().translation(Vector::from(centre)),
+        ColliderBuilder::cuboid(half[0], half[1], half[2])
+            .friction(0.0)
+            .friction_combine_rule(CoefficientCombineRule::Min),
+    );
+    c
+}
+
+/// A square tube of inner half width `half_width` along y from 0 to `height` with a floor at
+/// y = 0; returns the floor.
+pub fn square_tube(world: &mut PhysicsWorld, half_width: f32, height: f32) -> ColliderHandle {
+    let t = 0.5 * half_width;
+    let h = 0.5 * height;
+    let outer = half_width + 2.0 * t;
+    let floor = frictionless_wall(world, [outer, t, outer], [0.0, -t, 0.0]);
+    frictionless_wall(world, [t, h, outer], [half_width + t, h, 0.0]);
+    frictionless_wall(world, [t, h, outer], [-half_width - t, h, 0.0]);
+    frictionless_wall(world, [half_width, h, t], [0.0, h, half_width + t]);
+    frictionless_wall(world, [half_width, h, t], [0.0, h, -half_width - t]);
+    floor
+}
+
+/// A frictionless dynamic ball that never sleeps.
+pub fn frictionless_ball(
+    world: &mut PhysicsWorld,
+    radius: f32,
+    centre: [f32; 3],
+) -> (RigidBodyHandle, ColliderHandle) {
+    world.insert(
+        RigidBodyBuilder::dynamic()
+            .translation(Vector::from(centre))
+            .can_sleep(false),
+        ColliderBuilder::ball(radius)
+            .friction(0.0)
+            .friction_combine_rule(CoefficientCombineRule::Min)
+            .restitution(0.0),
+    )
+}
+
+impl BoxBed {
+    /// Builds the die, the balls (registered as granules of `material`) and the punch.
+    pub fn build(
+        &self,
+        world: &mut PhysicsWorld,
+        powder: &mut PowderPipeline,
+        material: MaterialId,
+    ) -> Result<BoxBedHandles, PowderError> {
+        let r = self.radius_m;
+        let pitch = 1.02 * r;
+        let half = self.n_side as f32 * pitch;
+        let floor = square_tube(world, half, 2.0 * r * (self.layers as f32 + 4.0));
+        let mut seed = self.seed;
+        let mut jitter = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 33) as f32 / (1u64 << 31) as f32 - 0.5) * 0.1 * r
+        };
+        let lattice = |i: usize| -half + pitch * (1.0 + 2.0 * i as f32);
+        for l in 0..self.layers {
+            for i in 0..self.n_side {
+                for k in 0..self.n_side {
+                    let x = (lattice(i) + jitter()).clamp(-half + r, half - r);
+                    let z = (lattice(k) + jitter()).clamp(-half + r, half - r);
+                    let y = r * (1.0 + 2.05 * l as f32);
+                    let (_, c) = frictionless_ball(world, r, [x, y, z]);
+                    powder.add_granule(c, material, &mut world.colliders, &mut world.bodies)?;
+                }
+            }
+        }
+        let t = 0.5 * r;
+        let top = r * (1.0 + 2.05 * self.layers as f32) + 0.5 * r;
+        let builder = if self.kinematic_punch {
+            RigidBodyBuilder::kinematic_position_based()
+        } else {
+            RigidBodyBuilder::dynamic()
+                .gravity_scale(0.0)
+                .can_sleep(false)
+                .lock_rotations()
+        };
+        let (punch_body, punch) = world.insert(
+            builder.translation(Vector::new(0.0, top + t, 0.0)),
+            ColliderBuilder::cuboid(half * 0.99, t, half * 0.99)
+                .friction(0.0)
+                .friction_combine_rule(CoefficientCombineRule::Min)
+                .mass(self.punch_mass_kg),
+        );
+        Ok(BoxBedHandles {
+            floor,
+            punch_body,
+            punch,
+            half_width: half,
+        })
+    }
+}
+
+/// A world tuned for compaction: contact springs of `frequency_hz` with damping ratio 1
+/// (twice the frequency against fixed bodies), the corrective-velocity cap raised to 1000
+/// (the default lets loaded contacts creep), gravity `gravity_m_per_s2` along -y.
+pub fn compaction_world(dt_s: f32, frequency_hz: f32, gravity_m_per_s2: f32) -> PhysicsWorld {
+    let mut w = PhysicsWorld {
+        gravity: Vector::new(0.0, -gravity_m_per_s2, 0.0),
+        ..PhysicsWorld::default()
+    };
+    w.integration_parameters.dt = dt_s;
+    w.integration_parameters.contact_softness = SpringCoefficients::new(frequency_hz, 1.0);
+    w.integration_parameters.static_contact_softness =
+        SpringCoefficients::new(2.0 * frequency_hz, 1.0);
+    w.integration_parameters.normalized_max_corrective_velocity = 1000.0;
+    w
+}
