@@ -47,6 +47,7 @@ pub mod config;
 pub mod coupling;
 pub mod error;
 pub mod law;
+pub mod press;
 pub mod pressure;
 #[cfg(feature = "report")]
 pub mod report;

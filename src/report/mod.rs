@@ -12,6 +12,9 @@ use serde::Serialize;
 
 use crate::error::PowderError;
 
+pub mod fits;
+pub mod vtk;
+
 /// Writes `rows` as a CSV file with a header taken from the row type's field names.
 pub fn write_csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<(), PowderError> {
     let fail = |e: csv::Error| PowderError::Output {

@@ -1,0 +1,331 @@
+//! The punch press: one tablet compacted in a cylindrical die, from fill to ejection.
+//!
+//! ```sh
+//! cargo run --release --example punch_press
+//! cargo run --release --example punch_press -- --config assets/punch_press.ron --out out/punch_press --granules 500 --vtk-every 200
+//! ```
+//!
+//! Writes to `--out` (default `out/punch_press/`):
+//! - `compaction.csv`: one row per recorded step (the `converged` column marks the rows
+//!   recorded with the punch at rest after a hold: those are the converged points);
+//! - `summary.json`: final and maximum values, Heckel and Kawakita fits, elastic recovery,
+//!   ejection force, counts, wall time;
+//! - `density_vs_pressure.png`, `heckel.png`, `force_vs_displacement.png`;
+//! - with `--vtk-every N`, `vtk/granules_<step>.vtk` snapshots for ParaView (Glyph by radius).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+use rapier_powder::press::{Phase, Press, PressConfig, PressOutcome, PressRow};
+use rapier_powder::report::fits::{HeckelFit, KawakitaFit, heckel_fit_auto, kawakita_fit};
+use rapier_powder::report::vtk::write_granules_vtk;
+use rapier_powder::report::{LinePlot, Mark, write_csv};
+use serde::Serialize;
+
+/// Simulate one tablet on a punch-press scene and write its compaction record.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Args {
+    /// The scene (RON).
+    #[arg(long, default_value = "assets/punch_press.ron")]
+    config: PathBuf,
+    /// Output folder.
+    #[arg(long, default_value = "out/punch_press")]
+    out: PathBuf,
+    /// Number of granules (overrides the scene's).
+    #[arg(long)]
+    granules: Option<usize>,
+    /// Write a VTK snapshot every this many steps.
+    #[arg(long)]
+    vtk_every: Option<usize>,
+    /// No progress bar (for scripts and tests).
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// `summary.json`.
+#[derive(Serialize)]
+struct Summary {
+    outcome: PressOutcome,
+    heckel: Option<HeckelFit>,
+    kawakita: Option<KawakitaFit>,
+    /// Relative density at 100 and 200 MPa on the loading curve (interpolated).
+    density_at_100_mpa: Option<f64>,
+    density_at_200_mpa: Option<f64>,
+    granules: usize,
+    steps: usize,
+    wall_time_s: f64,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("punch_press: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+    let mut config = PressConfig::from_ron_file(&args.config)?;
+    if let Some(n) = args.granules {
+        config.granules.count = n;
+        config.validate()?;
+    }
+    if args.vtk_every == Some(0) {
+        return Err("--vtk-every must be at least 1".into());
+    }
+    let started = Instant::now();
+    let mut press = Press::new(config)?;
+
+    // Write into a scratch folder and move it into place only when the run succeeded, so a
+    // failed run never leaves files that look like results.
+    let scratch = scratch_dir(&args.out);
+    let _ = std::fs::remove_dir_all(&scratch);
+    std::fs::create_dir_all(scratch.join("vtk"))?;
+
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new_spinner()
+    };
+    bar.set_style(ProgressStyle::with_template(
+        "{spinner} {elapsed} step {pos} {msg}",
+    )?);
+    let result = simulate(&mut press, &bar, args.vtk_every, &scratch);
+    bar.finish_and_clear();
+    let outcome = match result {
+        Ok(o) => o,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&scratch);
+            return Err(e);
+        }
+    };
+
+    let rows = press.rows();
+    let loading: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.phase == Phase::Compression && r.punch_pressure_mpa > 0.0)
+        .map(|r| (r.punch_pressure_mpa, r.relative_density))
+        .collect();
+    let heckel = heckel_fit_auto(&loading);
+    let kawakita = kawakita_fit(
+        &loading,
+        outcome.fill_relative_density,
+        (0.0, outcome.max_punch_pressure_mpa),
+    );
+    let summary = Summary {
+        density_at_100_mpa: density_at(&loading, 100.0),
+        density_at_200_mpa: density_at(&loading, 200.0),
+        granules: outcome.granules.1,
+        steps: outcome.steps,
+        wall_time_s: started.elapsed().as_secs_f64(),
+        outcome,
+        heckel,
+        kawakita,
+    };
+    write_outputs(&scratch, rows, &summary)?;
+    if args.vtk_every.is_none() {
+        let _ = std::fs::remove_dir(scratch.join("vtk"));
+    }
+    let _ = std::fs::remove_dir_all(&args.out);
+    if let Some(parent) = args.out.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    std::fs::rename(&scratch, &args.out)?;
+    print_summary(&summary, &args.out);
+    Ok(())
+}
+
+/// Runs every enabled phase with a progress bar and VTK snapshots.
+fn simulate(
+    press: &mut Press,
+    bar: &ProgressBar,
+    vtk_every: Option<usize>,
+    out: &Path,
+) -> Result<PressOutcome, Box<dyn std::error::Error>> {
+    let mut vtk_error = None;
+    let mut snapshot = |press: &Press| {
+        let (pos, rad, alpha, p) = press.granule_snapshot();
+        let file = out
+            .join("vtk")
+            .join(format!("granules_{:07}.vtk", press.steps()));
+        if let Err(e) = write_granules_vtk(&file, &pos, &rad, &alpha, &p) {
+            vtk_error.get_or_insert(e);
+        }
+    };
+    let outcome = press.run(|press, phase| {
+        bar.set_position(press.steps() as u64);
+        bar.set_message(format!("{phase:?}"));
+        if vtk_every.is_some_and(|n| press.steps().is_multiple_of(n)) {
+            snapshot(press);
+        }
+    })?;
+    if vtk_every.is_some() {
+        snapshot(press);
+    }
+    match vtk_error {
+        Some(e) => Err(e.into()),
+        None => Ok(outcome),
+    }
+}
+
+/// The density on the loading curve at a pressure, by linear interpolation.
+fn density_at(curve: &[(f64, f64)], p: f64) -> Option<f64> {
+    curve.windows(2).find_map(|w| {
+        let ((p0, d0), (p1, d1)) = (w[0], w[1]);
+        (p0 <= p && p <= p1 && p1 > p0).then(|| d0 + (d1 - d0) * (p - p0) / (p1 - p0))
+    })
+}
+
+fn scratch_dir(out: &Path) -> PathBuf {
+    let name = out
+        .file_name()
+        .map_or("punch_press".into(), |n| n.to_string_lossy().into_owned());
+    out.with_file_name(format!(".{name}.partial"))
+}
+
+fn write_outputs(
+    out: &Path,
+    rows: &[PressRow],
+    summary: &Summary,
+) -> Result<(), Box<dyn std::error::Error>> {
+    write_csv(&out.join("compaction.csv"), rows)?;
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(summary)?,
+    )?;
+
+    let loading: Vec<&PressRow> = rows
+        .iter()
+        .filter(|r| r.phase == Phase::Compression)
+        .collect();
+    let converged: Vec<(f64, f64)> = loading
+        .iter()
+        .filter(|r| r.converged)
+        .map(|r| (r.punch_pressure_mpa, r.relative_density))
+        .collect();
+    LinePlot::new(
+        "Relative density against punch pressure",
+        "upper punch pressure (MPa)",
+        "relative density",
+    )
+    .with(
+        "loading",
+        loading
+            .iter()
+            .map(|r| (r.punch_pressure_mpa, r.relative_density))
+            .collect(),
+        Mark::Line,
+    )
+    .with("converged (punch at rest)", converged, Mark::Dots)
+    .write_png(&out.join("density_vs_pressure.png"))?;
+
+    let heckel_points: Vec<(f64, f64)> = loading
+        .iter()
+        .filter(|r| r.relative_density < 1.0 && r.punch_pressure_mpa > 0.0)
+        .map(|r| {
+            (
+                r.punch_pressure_mpa,
+                (1.0 / (1.0 - r.relative_density)).ln(),
+            )
+        })
+        .collect();
+    let mut heckel_plot = LinePlot::new(
+        "Heckel plot",
+        "upper punch pressure (MPa)",
+        "ln(1 / (1 - D))",
+    )
+    .with("simulation", heckel_points, Mark::Dots);
+    if let Some(h) = &summary.heckel {
+        let (lo, hi) = h.pressure_range_mpa;
+        heckel_plot = heckel_plot.with(
+            &format!(
+                "fit: Py = {:.0} MPa, R2 = {:.3}",
+                h.yield_pressure_mpa, h.r_squared
+            ),
+            vec![(lo, h.k_per_mpa * lo + h.a), (hi, h.k_per_mpa * hi + h.a)],
+            Mark::Line,
+        );
+    }
+    heckel_plot.write_png(&out.join("heckel.png"))?;
+
+    let start = rows
+        .iter()
+        .find(|r| r.phase == Phase::Compression)
+        .map_or(0.0, |r| r.upper_punch_mm);
+    LinePlot::new(
+        "Upper punch force against displacement",
+        "punch displacement (mm)",
+        "upper punch force (N)",
+    )
+    .with(
+        "compression, dwell, unloading",
+        rows.iter()
+            .filter(|r| {
+                matches!(
+                    r.phase,
+                    Phase::Compression | Phase::Dwell | Phase::Unloading
+                )
+            })
+            .map(|r| (start - r.upper_punch_mm, r.upper_force_n))
+            .collect(),
+        Mark::Line,
+    )
+    .write_png(&out.join("force_vs_displacement.png"))?;
+    Ok(())
+}
+
+fn print_summary(s: &Summary, out: &Path) {
+    let o = &s.outcome;
+    println!(
+        "punch press: {} granules, {} steps, {:.1} s",
+        s.granules, s.steps, s.wall_time_s
+    );
+    println!(
+        "  fill relative density        {:.3}",
+        o.fill_relative_density
+    );
+    if let Some(d) = s.density_at_100_mpa {
+        println!("  relative density at 100 MPa  {d:.3}");
+    }
+    if let Some(d) = s.density_at_200_mpa {
+        println!("  relative density at 200 MPa  {d:.3}");
+    }
+    println!(
+        "  max punch pressure           {:.1} MPa (D = {:.3})",
+        o.max_punch_pressure_mpa, o.max_relative_density
+    );
+    if let Some(h) = &s.heckel {
+        println!(
+            "  Heckel yield pressure        {:.0} MPa (R2 {:.4}, {:.0}-{:.0} MPa)",
+            h.yield_pressure_mpa, h.r_squared, h.pressure_range_mpa.0, h.pressure_range_mpa.1
+        );
+    }
+    if let Some(k) = &s.kawakita {
+        println!(
+            "  Kawakita a, b                {:.3}, {:.4} /MPa",
+            k.a, k.b_per_mpa
+        );
+    }
+    println!(
+        "  radial/axial stress ratio    {:.2}",
+        o.stress_ratio_at_max
+    );
+    if let Some(r) = o.elastic_recovery_percent {
+        println!("  in-die elastic recovery      {r:.1} %");
+    }
+    if let Some(f) = o.ejection_force_n {
+        println!("  ejection force               {f:.1} N");
+    }
+    println!(
+        "  max overlap / radius         {:.2} %",
+        100.0 * o.max_overlap
+    );
+    println!("  results in {}", out.display());
+}

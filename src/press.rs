@@ -1,0 +1,1263 @@
+//! The punch press: one tablet compacted in a cylindrical die, phase by phase.
+//!
+//! # The scene
+//!
+//! The die axis is `y`. A lower punch (kinematic cylinder, top face at `y = 0`) closes the
+//! bore from below, the die wall is a ring of overlapping fixed staves whose flat faces lie at
+//! the bore radius `R` (a regular polygon of `wall_segments` sides, thick enough that no
+//! granule catches on or leaks between staves), and an upper punch comes down from above.
+//! Granules (balls, radii from the scene's size distribution) are placed at random without
+//! overlap in a tall column and settled under real gravity with the law frozen.
+//!
+//! # Phases
+//!
+//! | phase | what happens | ends when |
+//! |---|---|---|
+//! | fill | granules placed and settled, law frozen, real gravity | kinetic energy per granule is small, or `settle_steps` |
+//! | compression | upper punch down at `speed` (or pushed by a pressure ramp), gravity scaled by `s` | the target (density, pressure or depth) is reached, decelerated onto it |
+//! | dwell | upper punch held | `dwell_steps` |
+//! | unloading | upper punch retracts | it has left the compact |
+//! | ejection | lower punch pushes the tablet up and out | the tablet's bottom is above the die |
+//!
+//! # Units and scaling
+//!
+//! Inputs are in the units their names say (mm, mm/s, MPa). Internally lengths are metres and
+//! Rapier's `length_unit` is the mean granule diameter's order (1e-3). The simulation runs at
+//! the numerical stiffness scale `s = force_scale`: simulated forces are `s` times the physical
+//! ones, every force this module reports is physical (`F_sim / s`), and gravity during
+//! compaction is scaled by `s` so that the bed's weight keeps its physical proportion to the
+//! punch load.
+//!
+//! # What is measured
+//!
+//! | quantity | formula |
+//! |---|---|
+//! | punch pressure | `F_upper / A`, `A = N R^2 tan(pi / N)` (the polygon bore) |
+//! | compact height | upper punch face - lower punch face (after unloading: the highest granule top) |
+//! | relative density | `D = sum(m_i / rho_s) / (A h)` |
+//! | radial die-wall force | `sum_staves F . e_r` |
+//! | radial die-wall pressure | radial force / (perimeter of the bore x compact height) |
+//! | wall friction load | `sum_staves F_y` |
+//!
+//! The stress ratio `sigma_radial / sigma_axial` is reported for comparison with the 0.3-0.5
+//! measured for MCC.
+
+use std::f64::consts::PI;
+
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Material, Settings};
+use crate::coupling::{CouplingConfig, MaterialId, PowderPipeline, RadiusMapping};
+use crate::error::PowderError;
+
+/// Granule sizes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SizeDistribution {
+    /// Radii uniform in `mean (1 +- spread)`, `0 <= spread < 1`.
+    Uniform {
+        /// Relative half width of the distribution.
+        spread: f64,
+    },
+    /// Discrete radii, mm, with their number fractions (normalised).
+    Fractions(Vec<(f64, f64)>),
+}
+
+/// The die.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DieConfig {
+    /// Bore diameter, mm (flat-to-flat of the polygon). Defaults to 10.
+    pub bore_diameter_mm: f64,
+    /// Height of the die wall above the lower punch face, mm. Defaults to 16.
+    pub height_mm: f64,
+    /// Wall staves. Defaults to 48.
+    pub wall_segments: usize,
+}
+
+impl Default for DieConfig {
+    fn default() -> Self {
+        DieConfig {
+            bore_diameter_mm: 10.0,
+            height_mm: 16.0,
+            wall_segments: 48,
+        }
+    }
+}
+
+/// The granules.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GranuleConfig {
+    /// Number of granules. Defaults to 2000.
+    pub count: usize,
+    /// Mean radius, mm. Defaults to 0.3.
+    pub mean_radius_mm: f64,
+    /// Size distribution. Defaults to uniform with spread 0.15.
+    pub size: SizeDistribution,
+    /// Seed of the placement and sizes. Defaults to 1.
+    pub seed: u64,
+}
+
+impl Default for GranuleConfig {
+    fn default() -> Self {
+        GranuleConfig {
+            count: 2000,
+            mean_radius_mm: 0.3,
+            size: SizeDistribution::Uniform { spread: 0.15 },
+            seed: 1,
+        }
+    }
+}
+
+/// Friction coefficients.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FrictionConfig {
+    /// Granule-granule friction. Defaults to 0.5.
+    pub granule_granule: f64,
+    /// Granule-die wall and granule-punch friction (0 is really frictionless). Defaults to 0.25.
+    pub granule_wall: f64,
+}
+
+impl Default for FrictionConfig {
+    fn default() -> Self {
+        FrictionConfig {
+            granule_granule: 0.5,
+            granule_wall: 0.25,
+        }
+    }
+}
+
+/// Rapier's numerics for the press.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NumericsConfig {
+    /// Time step, s. Defaults to 1e-4.
+    pub dt_s: f64,
+    /// Solver substeps (`num_solver_iterations`). Defaults to 4.
+    pub substeps: usize,
+    /// Natural frequency of granule contacts, Hz (twice this against fixed bodies).
+    /// Defaults to 8000.
+    pub contact_frequency_hz: f64,
+    /// Damping ratio of the contacts. Defaults to 1.
+    pub contact_damping_ratio: f64,
+    /// Time step during fill and settle, s (larger: settling needs no accuracy). Defaults to
+    /// 2e-4.
+    pub fill_dt_s: f64,
+}
+
+impl Default for NumericsConfig {
+    fn default() -> Self {
+        NumericsConfig {
+            dt_s: 1e-4,
+            substeps: 4,
+            contact_frequency_hz: 8000.0,
+            contact_damping_ratio: 1.0,
+            fill_dt_s: 2e-4,
+        }
+    }
+}
+
+/// How the upper punch is driven during compression.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Loading {
+    /// Kinematic, position-based punch at a speed, to a target, decelerated onto it.
+    Displacement {
+        /// Punch speed, mm/s.
+        speed_mm_per_s: f64,
+    },
+    /// A dynamic punch pushed by a pressure ramp, then held at that pressure.
+    Force {
+        /// Time to ramp the pressure up to the target, s.
+        ramp_s: f64,
+    },
+}
+
+/// Compression.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CompressionConfig {
+    /// The loading mode. Defaults to displacement at 30 mm/s.
+    pub loading: Loading,
+    /// Stop at this upper-punch pressure, MPa (force mode: the dwell pressure). Defaults to 200.
+    pub target_pressure_mpa: f64,
+    /// Stop at this compact relative density, if reached first. Defaults to 0.95.
+    pub target_relative_density: f64,
+    /// Steps over which a displacement-driven punch decelerates onto a stop. Defaults to 50.
+    pub decel_steps: usize,
+    /// Pressures, MPa, at which a displacement-driven punch stops and holds for
+    /// `hold_steps` to record a converged point (stop-and-go loading). Defaults to
+    /// [50, 100, 150].
+    pub hold_points_mpa: Vec<f64>,
+    /// Steps held at each hold point. Defaults to 100.
+    pub hold_steps: usize,
+}
+
+impl Default for CompressionConfig {
+    fn default() -> Self {
+        CompressionConfig {
+            loading: Loading::Displacement {
+                speed_mm_per_s: 30.0,
+            },
+            target_pressure_mpa: 200.0,
+            target_relative_density: 0.95,
+            decel_steps: 50,
+            hold_points_mpa: vec![50.0, 100.0, 150.0],
+            hold_steps: 100,
+        }
+    }
+}
+
+/// Which phases run, and their lengths.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PhasesConfig {
+    /// Settle steps at most. Defaults to 3000.
+    pub settle_steps: usize,
+    /// Dwell. Defaults to true.
+    pub dwell: bool,
+    /// Steps of dwell. Defaults to 200.
+    pub dwell_steps: usize,
+    /// Unloading. Defaults to true.
+    pub unloading: bool,
+    /// Upper punch retraction speed, mm/s. Defaults to 30.
+    pub unloading_speed_mm_per_s: f64,
+    /// Ejection. Defaults to true.
+    pub ejection: bool,
+    /// Lower punch speed during ejection, mm/s. Defaults to 100.
+    pub ejection_speed_mm_per_s: f64,
+}
+
+impl Default for PhasesConfig {
+    fn default() -> Self {
+        PhasesConfig {
+            settle_steps: 3000,
+            dwell: true,
+            dwell_steps: 200,
+            unloading: true,
+            unloading_speed_mm_per_s: 30.0,
+            ejection: true,
+            ejection_speed_mm_per_s: 100.0,
+        }
+    }
+}
+
+/// Everything a punch-press run uses (`assets/punch_press.ron`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PressConfig {
+    /// The die.
+    pub die: DieConfig,
+    /// The granules.
+    pub granules: GranuleConfig,
+    /// The granule material.
+    pub material: Material,
+    /// The law's settings.
+    pub settings: Settings,
+    /// The coupling's knobs. `force_scale` 0 means: choose it from the overlap bound
+    /// ([`PressConfig::auto_force_scale`]).
+    pub coupling: CouplingConfig,
+    /// Friction.
+    pub friction: FrictionConfig,
+    /// Numerics.
+    pub numerics: NumericsConfig,
+    /// Compression.
+    pub compression: CompressionConfig,
+    /// Phases.
+    pub phases: PhasesConfig,
+    /// Record a CSV row every this many steps (rows at phase ends and converged holds are
+    /// always recorded). Defaults to 10.
+    pub record_every: usize,
+}
+
+impl Default for PressConfig {
+    fn default() -> Self {
+        PressConfig {
+            die: DieConfig::default(),
+            granules: GranuleConfig::default(),
+            material: Material::default(),
+            settings: Settings {
+                pressure_avg_time: 0.0,
+                alpha_relaxation_time: 0.0,
+                ..Settings::default()
+            },
+            coupling: CouplingConfig {
+                force_scale: 0.0,
+                radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
+                ..CouplingConfig::default()
+            },
+            friction: FrictionConfig::default(),
+            numerics: NumericsConfig::default(),
+            compression: CompressionConfig::default(),
+            phases: PhasesConfig::default(),
+            record_every: 10,
+        }
+    }
+}
+
+fn range_err(field: &'static str, value: f64, allowed: &'static str) -> PowderError {
+    PowderError::OutOfRange {
+        field,
+        value,
+        allowed,
+    }
+}
+
+fn positive(field: &'static str, value: f64) -> Result<(), PowderError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(range_err(field, value, "(0, inf)"))
+    }
+}
+
+impl PressConfig {
+    /// Reads and validates a scene file.
+    pub fn from_ron_file(path: impl AsRef<std::path::Path>) -> Result<PressConfig, PowderError> {
+        let c: PressConfig = crate::config::ron_from_file(path.as_ref())?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks every field, and that the granules fit in the die.
+    pub fn validate(&self) -> Result<(), PowderError> {
+        self.settings.validate()?;
+        self.material.validate(&self.settings)?;
+        let mut coupling = self.coupling;
+        if coupling.force_scale == 0.0 {
+            coupling.force_scale = 1.0;
+        }
+        coupling.validate()?;
+        positive("die.bore_diameter_mm", self.die.bore_diameter_mm)?;
+        positive("die.height_mm", self.die.height_mm)?;
+        if self.die.wall_segments < 12 || self.die.wall_segments > 1024 {
+            return Err(range_err(
+                "die.wall_segments",
+                self.die.wall_segments as f64,
+                "[12, 1024]",
+            ));
+        }
+        if self.granules.count == 0 || self.granules.count > 1_000_000 {
+            return Err(range_err(
+                "granules.count",
+                self.granules.count as f64,
+                "[1, 1000000]",
+            ));
+        }
+        positive("granules.mean_radius_mm", self.granules.mean_radius_mm)?;
+        match &self.granules.size {
+            SizeDistribution::Uniform { spread } => {
+                if !(spread.is_finite() && (0.0..1.0).contains(spread)) {
+                    return Err(range_err("granules.size.spread", *spread, "[0, 1)"));
+                }
+            }
+            SizeDistribution::Fractions(list) => {
+                if list.is_empty() {
+                    return Err(range_err(
+                        "granules.size.fractions (count)",
+                        0.0,
+                        "[1, inf)",
+                    ));
+                }
+                for &(r, f) in list {
+                    positive("granules.size.fractions radius_mm", r)?;
+                    if !(f.is_finite() && f >= 0.0) {
+                        return Err(range_err("granules.size.fractions fraction", f, "[0, inf)"));
+                    }
+                }
+                if list.iter().map(|x| x.1).sum::<f64>() <= 0.0 {
+                    return Err(range_err("granules.size.fractions (sum)", 0.0, "(0, inf)"));
+                }
+            }
+        }
+        for (field, v) in [
+            ("friction.granule_granule", self.friction.granule_granule),
+            ("friction.granule_wall", self.friction.granule_wall),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(range_err(field, v, "[0, inf)"));
+            }
+        }
+        positive("numerics.dt_s", self.numerics.dt_s)?;
+        positive("numerics.fill_dt_s", self.numerics.fill_dt_s)?;
+        positive(
+            "numerics.contact_frequency_hz",
+            self.numerics.contact_frequency_hz,
+        )?;
+        positive(
+            "numerics.contact_damping_ratio",
+            self.numerics.contact_damping_ratio,
+        )?;
+        if self.numerics.substeps == 0 || self.numerics.substeps > 64 {
+            return Err(range_err(
+                "numerics.substeps",
+                self.numerics.substeps as f64,
+                "[1, 64]",
+            ));
+        }
+        match self.compression.loading {
+            Loading::Displacement { speed_mm_per_s } => {
+                positive("compression.loading.speed_mm_per_s", speed_mm_per_s)?
+            }
+            Loading::Force { ramp_s } => positive("compression.loading.ramp_s", ramp_s)?,
+        }
+        positive(
+            "compression.target_pressure_mpa",
+            self.compression.target_pressure_mpa,
+        )?;
+        let d = self.compression.target_relative_density;
+        if !(d > 0.0 && d <= 1.0) {
+            return Err(range_err(
+                "compression.target_relative_density",
+                d,
+                "(0, 1]",
+            ));
+        }
+        for &p in &self.compression.hold_points_mpa {
+            positive("compression.hold_points_mpa", p)?;
+        }
+        positive(
+            "phases.unloading_speed_mm_per_s",
+            self.phases.unloading_speed_mm_per_s,
+        )?;
+        positive(
+            "phases.ejection_speed_mm_per_s",
+            self.phases.ejection_speed_mm_per_s,
+        )?;
+        if self.record_every == 0 {
+            return Err(range_err("record_every", 0.0, "[1, inf)"));
+        }
+        // The granules must fit: their solid volume in a loose bed (solid fraction 0.3 of
+        // balls) must stand below the die top, and the largest must pass the bore.
+        let radii = self.radii_m();
+        let r_max = radii.iter().cloned().fold(0.0, f64::max);
+        let bore_r = 0.5e-3 * self.die.bore_diameter_mm;
+        if 2.0 * r_max >= 0.8 * bore_r {
+            return Err(range_err(
+                "granules: largest diameter, mm (must be < 0.8 x bore radius)",
+                2e3 * r_max,
+                "(0, 0.8 x bore radius)",
+            ));
+        }
+        let ball_volume: f64 = radii.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
+        let column_mm = 1e3 * ball_volume / 0.3 / (PI * bore_r * bore_r);
+        if column_mm > self.die.height_mm {
+            return Err(range_err(
+                "die.height_mm (the granules' loose column is taller, mm)",
+                column_mm,
+                "[column height, inf)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The granule radii, m, in placement order (deterministic in the seed).
+    pub fn radii_m(&self) -> Vec<f64> {
+        let g = &self.granules;
+        let mut rng = SplitMix(g.seed ^ 0x5EED);
+        let mean = 1e-3 * g.mean_radius_mm;
+        match &g.size {
+            SizeDistribution::Uniform { spread } => (0..g.count)
+                .map(|_| mean * (1.0 + spread * (2.0 * rng.next() - 1.0)))
+                .collect(),
+            SizeDistribution::Fractions(list) => {
+                let total: f64 = list.iter().map(|x| x.1).sum();
+                let mut out = Vec::with_capacity(g.count);
+                let mut assigned = 0usize;
+                for (k, &(r, f)) in list.iter().enumerate() {
+                    let n = if k + 1 == list.len() {
+                        g.count - assigned
+                    } else {
+                        ((f / total) * g.count as f64).round() as usize
+                    };
+                    let n = n.min(g.count - assigned);
+                    out.extend(std::iter::repeat_n(1e-3 * r, n));
+                    assigned += n;
+                }
+                // Shuffle so sizes are mixed in the fill (Fisher-Yates).
+                for i in (1..out.len()).rev() {
+                    let j = (rng.next() * (i + 1) as f64) as usize;
+                    out.swap(i, j.min(i));
+                }
+                out
+            }
+        }
+    }
+
+    /// A force scale that keeps overlaps small: with `Pi = s Y r / (m/2 (2 pi f)^2)` the
+    /// contact spring's compliance against the granule's modulus, overlaps stayed under 5% max
+    /// and 1% mean for `Pi <= 5e-3` (coupling prototype); this returns the `s` giving
+    /// `Pi = 5e-3` for the mean granule.
+    pub fn auto_force_scale(&self) -> f64 {
+        let r = 1e-3 * self.granules.mean_radius_mm;
+        let m = self.material.alpha_min * self.material.solid_density * 4.0 / 3.0 * PI * r.powi(3);
+        let k = 0.5 * m * (2.0 * PI * self.numerics.contact_frequency_hz).powi(2);
+        5e-3 * k / (self.material.youngs_modulus * r)
+    }
+}
+
+/// A small deterministic generator (SplitMix64), so runs repeat exactly on any machine.
+struct SplitMix(u64);
+
+impl SplitMix {
+    /// Uniform in [0, 1).
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The phase a row was recorded in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// Fill and settle.
+    Fill,
+    /// Compression.
+    Compression,
+    /// Dwell.
+    Dwell,
+    /// Unloading.
+    Unloading,
+    /// Ejection.
+    Ejection,
+}
+
+/// One row of `compaction.csv`. Forces are physical (N), pressures MPa, lengths mm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PressRow {
+    /// Step number since the start.
+    pub step: usize,
+    /// Time since the start of compression, s (negative during fill).
+    pub time_s: f64,
+    /// Phase.
+    pub phase: Phase,
+    /// True for rows recorded with the punch at rest after a hold (converged points); false
+    /// for rows recorded while the punch moves.
+    pub converged: bool,
+    /// Upper punch face height above the lower punch's initial face, mm.
+    pub upper_punch_mm: f64,
+    /// Lower punch face height, mm.
+    pub lower_punch_mm: f64,
+    /// Force the granules exert on the upper punch (downward reaction, positive), N.
+    pub upper_force_n: f64,
+    /// Force the granules exert on the lower punch (positive pushing it down), N.
+    pub lower_force_n: f64,
+    /// Upper punch pressure, MPa.
+    pub punch_pressure_mpa: f64,
+    /// Radial force on the die wall, N.
+    pub radial_wall_force_n: f64,
+    /// Radial die-wall pressure, MPa.
+    pub radial_wall_pressure_mpa: f64,
+    /// Axial friction load on the die wall (positive downward, upper - lower), N.
+    pub wall_friction_n: f64,
+    /// Compact height, mm.
+    pub compact_height_mm: f64,
+    /// Compact relative density (solid volume over the volume between the punches).
+    pub relative_density: f64,
+    /// Mass-weighted mean alpha.
+    pub mean_alpha: f64,
+    /// Smallest alpha.
+    pub min_alpha: f64,
+    /// Largest alpha.
+    pub max_alpha: f64,
+    /// Largest overlap relative to radius.
+    pub max_overlap: f64,
+    /// Mean overlap relative to radius.
+    pub mean_overlap: f64,
+    /// Granules inside the die.
+    pub granules_in_die: usize,
+}
+
+/// Handles of the press's bodies.
+#[derive(Debug, Clone)]
+struct Parts {
+    lower_body: RigidBodyHandle,
+    lower: ColliderHandle,
+    upper_body: RigidBodyHandle,
+    upper: ColliderHandle,
+    staves: Vec<(ColliderHandle, [f64; 2])>,
+}
+
+/// A punch press being run: the world, the plugin and the record.
+pub struct Press {
+    config: PressConfig,
+    /// The Rapier world.
+    pub world: PhysicsWorld,
+    /// The powder plugin.
+    pub powder: PowderPipeline,
+    parts: Parts,
+    scale: f64,
+    bore_radius: f64,
+    bore_area: f64,
+    solid_volume: f64,
+    upper_y: f64,
+    lower_y: f64,
+    step: usize,
+    compression_start: usize,
+    rows: Vec<PressRow>,
+    /// The overlaps of the last update.
+    last_overlap: (f64, f64),
+    granule_count: usize,
+    material: MaterialId,
+}
+
+/// What a finished run measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PressOutcome {
+    /// Relative density after settling.
+    pub fill_relative_density: f64,
+    /// Largest relative density in the die (under load).
+    pub max_relative_density: f64,
+    /// Largest upper punch pressure, MPa.
+    pub max_punch_pressure_mpa: f64,
+    /// Relative density at the end of the dwell (or compression).
+    pub final_relative_density: f64,
+    /// Compact height at the end of the dwell, mm.
+    pub min_compact_height_mm: f64,
+    /// Compact height after unloading, mm.
+    pub unloaded_compact_height_mm: Option<f64>,
+    /// In-die elastic recovery, % of the height under load.
+    pub elastic_recovery_percent: Option<f64>,
+    /// Largest ejection force, N.
+    pub ejection_force_n: Option<f64>,
+    /// Radial-to-axial die-wall stress ratio at the largest pressure.
+    pub stress_ratio_at_max: f64,
+    /// Largest overlap relative to radius during compression and dwell.
+    pub max_overlap: f64,
+    /// Mean overlap at the largest pressure.
+    pub mean_overlap_at_max: f64,
+    /// Granules at the start and at the end.
+    pub granules: (usize, usize),
+    /// Total steps.
+    pub steps: usize,
+    /// The force scale used.
+    pub force_scale: f64,
+}
+
+impl Press {
+    /// Builds the die, fills it and returns the press ready to settle.
+    pub fn new(config: PressConfig) -> Result<Press, PowderError> {
+        config.validate()?;
+        let mut coupling = config.coupling;
+        if coupling.force_scale == 0.0 {
+            coupling.force_scale = config.auto_force_scale();
+        }
+        let scale = coupling.force_scale;
+        let mut powder = PowderPipeline::new(config.settings, coupling)?;
+        let material = powder.add_material(config.material)?;
+
+        let n = &config.numerics;
+        let mut world = PhysicsWorld::default();
+        let ip = &mut world.integration_parameters;
+        ip.dt = n.fill_dt_s as f32;
+        ip.length_unit = (2e-3 * config.granules.mean_radius_mm) as f32;
+        ip.num_solver_iterations = n.substeps;
+        ip.contact_softness = SpringCoefficients::new(
+            n.contact_frequency_hz as f32,
+            n.contact_damping_ratio as f32,
+        );
+        ip.static_contact_softness = SpringCoefficients::new(
+            2.0 * n.contact_frequency_hz as f32,
+            n.contact_damping_ratio as f32,
+        );
+        ip.normalized_max_corrective_velocity = 1000.0;
+        world.gravity = Vector::new(0.0, -9.81, 0.0);
+
+        let bore_radius = 0.5e-3 * config.die.bore_diameter_mm;
+        let segments = config.die.wall_segments;
+        let bore_area = segments as f64 * bore_radius.powi(2) * (PI / segments as f64).tan();
+        let height = 1e-3 * config.die.height_mm;
+
+        let wall_mu = config.friction.granule_wall as f32;
+        // The wall's combine rule outranks the granules' Average, so granule-wall friction is
+        // exactly `granule_wall`: Min when it is below the granule friction, Max above.
+        let wall_rule = if config.friction.granule_wall <= config.friction.granule_granule {
+            CoefficientCombineRule::Min
+        } else {
+            CoefficientCombineRule::Max
+        };
+        let thickness = (4.0 * 1e-3 * config.granules.mean_radius_mm).max(0.2 * bore_radius);
+        let half_width = (bore_radius + thickness) * (PI / segments as f64).tan() * 1.05;
+        let mut staves = Vec::with_capacity(segments);
+        for k in 0..segments {
+            let theta = 2.0 * PI * k as f64 / segments as f64;
+            let (s, c) = theta.sin_cos();
+            let centre = bore_radius + 0.5 * thickness;
+            let (_, h) = world.insert(
+                RigidBodyBuilder::fixed()
+                    .translation(Vector::new(
+                        (centre * c) as f32,
+                        (0.5 * height) as f32,
+                        (centre * s) as f32,
+                    ))
+                    .rotation(Vector::new(0.0, -theta as f32, 0.0)),
+                ColliderBuilder::cuboid(
+                    (0.5 * thickness) as f32,
+                    (0.5 * height) as f32,
+                    half_width as f32,
+                )
+                .friction(wall_mu)
+                .friction_combine_rule(wall_rule),
+            );
+            staves.push((h, [c, s]));
+        }
+        let punch_r = (bore_radius * 0.995) as f32;
+        let punch_half = (0.5 * thickness) as f32;
+        let (lower_body, lower) = world.insert(
+            RigidBodyBuilder::kinematic_position_based().translation(Vector::new(
+                0.0,
+                -punch_half,
+                0.0,
+            )),
+            ColliderBuilder::cylinder(punch_half, punch_r)
+                .friction(wall_mu)
+                .friction_combine_rule(wall_rule),
+        );
+        let upper_start = height + 2.0 * thickness;
+        let (upper_body, upper) = world.insert(
+            RigidBodyBuilder::kinematic_position_based().translation(Vector::new(
+                0.0,
+                (upper_start as f32) + punch_half,
+                0.0,
+            )),
+            ColliderBuilder::cylinder(punch_half, punch_r)
+                .friction(wall_mu)
+                .friction_combine_rule(wall_rule),
+        );
+
+        // Random sequential placement without overlap in the bore, layer by layer upward.
+        let radii = config.radii_m();
+        let r_max = radii.iter().cloned().fold(0.0, f64::max);
+        let mut rng = SplitMix(config.granules.seed);
+        let mut placed: Vec<([f64; 3], f64)> = Vec::with_capacity(radii.len());
+        let cell = 2.0 * r_max;
+        let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<usize>> =
+            std::collections::HashMap::new();
+        let key = |p: [f64; 3]| {
+            (
+                (p[0] / cell).floor() as i64,
+                (p[1] / cell).floor() as i64,
+                (p[2] / cell).floor() as i64,
+            )
+        };
+        let mut y_floor = 0.0f64;
+        for &r in &radii {
+            let mut attempts = 0usize;
+            loop {
+                attempts += 1;
+                if attempts.is_multiple_of(200) {
+                    y_floor += 0.5 * r_max;
+                }
+                let reach = bore_radius - r * 1.05;
+                let (x, z) = loop {
+                    let x = (2.0 * rng.next() - 1.0) * reach;
+                    let z = (2.0 * rng.next() - 1.0) * reach;
+                    if x * x + z * z <= reach * reach {
+                        break (x, z);
+                    }
+                };
+                let y = y_floor + r + rng.next() * 4.0 * r_max;
+                let p = [x, y, z];
+                let (i, j, k) = key(p);
+                let mut free = true;
+                'search: for di in -1..=1 {
+                    for dj in -1..=1 {
+                        for dk in -1..=1 {
+                            if let Some(list) = grid.get(&(i + di, j + dj, k + dk)) {
+                                for &q in list {
+                                    let (c, rq) = placed[q];
+                                    let d2 = (c[0] - x).powi(2)
+                                        + (c[1] - y).powi(2)
+                                        + (c[2] - z).powi(2);
+                                    if d2 < (r + rq).powi(2) * 1.0001 {
+                                        free = false;
+                                        break 'search;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                if free {
+                    grid.entry((i, j, k)).or_default().push(placed.len());
+                    placed.push((p, r));
+                    break;
+                }
+            }
+        }
+        let mu = config.friction.granule_granule as f32;
+        for &(p, r) in &placed {
+            let (_, c) = world.insert(
+                RigidBodyBuilder::dynamic()
+                    .translation(Vector::new(p[0] as f32, p[1] as f32, p[2] as f32))
+                    .can_sleep(false),
+                ColliderBuilder::ball(r as f32)
+                    .friction(mu)
+                    .restitution(0.0),
+            );
+            powder.add_granule(c, material, &mut world.colliders, &mut world.bodies)?;
+        }
+        let solid_volume = powder.totals().solid_volume;
+        let granule_count = powder.len();
+        Ok(Press {
+            config,
+            world,
+            powder,
+            parts: Parts {
+                lower_body,
+                lower,
+                upper_body,
+                upper,
+                staves,
+            },
+            scale,
+            bore_radius,
+            bore_area,
+            solid_volume,
+            upper_y: upper_start,
+            lower_y: 0.0,
+            step: 0,
+            compression_start: 0,
+            rows: Vec::new(),
+            last_overlap: (0.0, 0.0),
+            granule_count,
+            material,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PressConfig {
+        &self.config
+    }
+
+    /// The rows recorded so far.
+    pub fn rows(&self) -> &[PressRow] {
+        &self.rows
+    }
+
+    /// The force scale in use.
+    pub fn force_scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// The material id of the granules.
+    pub fn material(&self) -> MaterialId {
+        self.material
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> usize {
+        self.step
+    }
+
+    fn set_punches(&mut self) {
+        let half = self.world.colliders[self.parts.lower]
+            .shape()
+            .as_cylinder()
+            .map_or(0.0, |c| c.half_height) as f64;
+        self.world.bodies[self.parts.lower_body].set_next_kinematic_translation(Vector::new(
+            0.0,
+            (self.lower_y - half) as f32,
+            0.0,
+        ));
+        self.world.bodies[self.parts.upper_body].set_next_kinematic_translation(Vector::new(
+            0.0,
+            (self.upper_y + half) as f32,
+            0.0,
+        ));
+    }
+
+    /// One Rapier step and one plugin update.
+    fn advance(&mut self) -> Result<(), PowderError> {
+        self.set_punches();
+        self.world.step();
+        let report = self.powder.update_world(&mut self.world)?;
+        self.last_overlap = (report.max_overlap, report.mean_overlap);
+        self.step += 1;
+        Ok(())
+    }
+
+    /// The top of the highest granule inside the bore, m.
+    fn bed_top(&self) -> f64 {
+        self.powder
+            .colliders()
+            .iter()
+            .zip(self.powder.granules())
+            .map(|(&c, g)| self.world.colliders[c].translation().y as f64 + g.radius)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// The current measurements as a row.
+    fn measure(&self, phase: Phase, converged: bool) -> PressRow {
+        // While filling, gravity is real and the forces physical; afterwards they are scaled.
+        let s = if phase == Phase::Fill {
+            1.0
+        } else {
+            self.scale
+        };
+        let up = self.powder.force_on(self.parts.upper);
+        let low = self.powder.force_on(self.parts.lower);
+        let mut radial = 0.0;
+        let mut wall_axial = 0.0;
+        for (h, [c, sn]) in &self.parts.staves {
+            let f = self.powder.force_on(*h);
+            radial += f[0] * c + f[2] * sn;
+            wall_axial += -f[1];
+        }
+        let upper_force = up[1] / s;
+        let lower_force = -low[1] / s;
+        let height = match phase {
+            Phase::Unloading | Phase::Ejection if upper_force <= 0.0 => {
+                self.bed_top() - self.lower_y
+            }
+            _ => self.upper_y - self.lower_y,
+        };
+        let t = self.powder.totals();
+        let in_die = self
+            .powder
+            .colliders()
+            .iter()
+            .filter(|&&c| {
+                let p = self.world.colliders[c].translation();
+                let rr = (p.x as f64).hypot(p.z as f64);
+                rr < self.bore_radius
+                    && (p.y as f64) > self.lower_y - 1e-9
+                    && (p.y as f64) < 1e-3 * self.config.die.height_mm
+            })
+            .count();
+        let perimeter = 2.0
+            * self.config.die.wall_segments as f64
+            * self.bore_radius
+            * (PI / self.config.die.wall_segments as f64).tan();
+        PressRow {
+            step: self.step,
+            time_s: (self.step as f64 - self.compression_start as f64) * self.config.numerics.dt_s,
+            phase,
+            converged,
+            upper_punch_mm: 1e3 * self.upper_y,
+            lower_punch_mm: 1e3 * self.lower_y,
+            upper_force_n: upper_force,
+            lower_force_n: lower_force,
+            punch_pressure_mpa: upper_force / self.bore_area * 1e-6,
+            radial_wall_force_n: radial / s,
+            radial_wall_pressure_mpa: if height > 0.0 {
+                radial / s / (perimeter * height) * 1e-6
+            } else {
+                0.0
+            },
+            wall_friction_n: wall_axial / s,
+            compact_height_mm: 1e3 * height,
+            relative_density: if height > 0.0 {
+                self.solid_volume / (self.bore_area * height)
+            } else {
+                0.0
+            },
+            mean_alpha: t.mean_alpha,
+            min_alpha: t.min_alpha,
+            max_alpha: t.max_alpha,
+            max_overlap: self.last_overlap.0,
+            mean_overlap: self.last_overlap.1,
+            granules_in_die: in_die,
+        }
+    }
+
+    fn record(&mut self, phase: Phase, converged: bool, force: bool) {
+        if force || self.step.is_multiple_of(self.config.record_every) {
+            let row = self.measure(phase, converged);
+            self.rows.push(row);
+        }
+    }
+
+    /// Runs every enabled phase; `progress(press, phase)` is called after every step (for a
+    /// progress bar or snapshots; the library itself prints nothing). Returns what was
+    /// measured.
+    pub fn run(
+        &mut self,
+        mut progress: impl FnMut(&Press, Phase),
+    ) -> Result<PressOutcome, PowderError> {
+        // ---- fill and settle: real gravity, law frozen ----
+        self.powder.set_frozen(true);
+        let settle = self.config.phases.settle_steps;
+        let r = 1e-3 * self.config.granules.mean_radius_mm;
+        for k in 0..settle {
+            self.advance()?;
+            progress(self, Phase::Fill);
+            if k % 50 == 49 {
+                let ke: f64 = self
+                    .powder
+                    .colliders()
+                    .iter()
+                    .filter_map(|&c| self.world.colliders[c].parent())
+                    .map(|b| self.world.bodies[b].linvel().length_squared() as f64)
+                    .sum::<f64>()
+                    / self.granule_count as f64;
+                // Settled: the rms speed is below 1% of sqrt(g r), the speed scale of a
+                // granule rearranging under its weight.
+                if k > 200 && ke.sqrt() < 0.01 * (9.81 * r).sqrt() {
+                    break;
+                }
+            }
+        }
+        // The upper punch comes down to just above the bed.
+        self.upper_y = self.bed_top() + 0.25 * r;
+        let fill_height = self.upper_y - self.lower_y;
+        let fill_density = self.solid_volume / (self.bore_area * fill_height);
+        self.record(Phase::Fill, true, true);
+
+        // ---- compression: gravity scaled with the forces, the law thawed ----
+        self.world.gravity = Vector::new(0.0, (-9.81 * self.scale) as f32, 0.0);
+        self.world.integration_parameters.dt = self.config.numerics.dt_s as f32;
+        self.powder.set_frozen(false);
+        self.compression_start = self.step;
+        let c = self.config.compression.clone();
+        let dt = self.config.numerics.dt_s;
+        let mut max_overlap = 0.0f64;
+        let max_steps = 200_000usize;
+        match c.loading {
+            Loading::Displacement { speed_mm_per_s } => {
+                let v = 1e-3 * speed_mm_per_s * dt;
+                let mut holds: Vec<f64> = c
+                    .hold_points_mpa
+                    .iter()
+                    .copied()
+                    .filter(|&p| p < c.target_pressure_mpa)
+                    .collect();
+                holds.sort_by(f64::total_cmp);
+                let mut holds = holds.into_iter().peekable();
+                let mut last_travel = v;
+                loop {
+                    let row = self.measure(Phase::Compression, false);
+                    let done = row.punch_pressure_mpa >= c.target_pressure_mpa
+                        || row.relative_density >= c.target_relative_density;
+                    let at_hold = holds.peek().is_some_and(|&p| row.punch_pressure_mpa >= p);
+                    if done || at_hold || self.step - self.compression_start > max_steps {
+                        // Decelerate onto a stop: travel shrinks geometrically to rest.
+                        let mut travel = last_travel;
+                        for _ in 0..c.decel_steps {
+                            travel *= 1.0 - 4.0 / c.decel_steps as f64;
+                            self.upper_y -= travel.max(0.0);
+                            self.advance()?;
+                            max_overlap = max_overlap.max(self.last_overlap.0);
+                            self.record(Phase::Compression, false, false);
+                            progress(self, Phase::Compression);
+                        }
+                        if done || self.step - self.compression_start > max_steps {
+                            break;
+                        }
+                        for _ in 0..c.hold_steps {
+                            self.advance()?;
+                            max_overlap = max_overlap.max(self.last_overlap.0);
+                            progress(self, Phase::Compression);
+                        }
+                        self.record(Phase::Compression, true, true);
+                        holds.next();
+                        // Accelerate again over the same length.
+                        last_travel = 0.0;
+                        continue;
+                    }
+                    last_travel = (last_travel + v / c.decel_steps as f64).min(v);
+                    self.upper_y -= last_travel;
+                    self.advance()?;
+                    max_overlap = max_overlap.max(self.last_overlap.0);
+                    self.record(Phase::Compression, false, false);
+                    progress(self, Phase::Compression);
+                }
+            }
+            Loading::Force { ramp_s } => {
+                // A dynamic punch pushed by the ramped pressure.
+                self.make_upper_dynamic();
+                let ramp_steps = (ramp_s / dt).ceil() as usize;
+                for k in 0..ramp_steps {
+                    let p = c.target_pressure_mpa * ((k + 1) as f64 / ramp_steps as f64);
+                    self.push_upper(p);
+                    self.advance()?;
+                    self.upper_y = self.upper_face();
+                    max_overlap = max_overlap.max(self.last_overlap.0);
+                    let row = self.measure(Phase::Compression, false);
+                    self.record(Phase::Compression, false, false);
+                    progress(self, Phase::Compression);
+                    if row.relative_density >= c.target_relative_density {
+                        break;
+                    }
+                }
+                self.record(Phase::Compression, false, true);
+            }
+        }
+
+        // ---- dwell ----
+        if self.config.phases.dwell {
+            for _ in 0..self.config.phases.dwell_steps {
+                if matches!(c.loading, Loading::Force { .. }) {
+                    self.push_upper(c.target_pressure_mpa);
+                }
+                self.advance()?;
+                if matches!(c.loading, Loading::Force { .. }) {
+                    self.upper_y = self.upper_face();
+                }
+                max_overlap = max_overlap.max(self.last_overlap.0);
+                self.record(Phase::Dwell, false, false);
+                progress(self, Phase::Dwell);
+            }
+        }
+        let end_of_load = self.measure(Phase::Dwell, true);
+        self.rows.push(end_of_load);
+        let (max_row_p, max_row) = self
+            .rows
+            .iter()
+            .filter(|r| r.phase == Phase::Compression || r.phase == Phase::Dwell)
+            .map(|r| (r.punch_pressure_mpa, *r))
+            .fold((f64::NEG_INFINITY, end_of_load), |a, b| {
+                if b.0 > a.0 { b } else { a }
+            });
+
+        // ---- unloading ----
+        let mut unloaded_height = None;
+        if self.config.phases.unloading {
+            if matches!(c.loading, Loading::Force { .. }) {
+                self.make_upper_kinematic();
+            }
+            let v = 1e-3 * self.config.phases.unloading_speed_mm_per_s * dt;
+            let clear = 4.0 * r;
+            let mut since_free = 0usize;
+            let start = self.upper_y;
+            while since_free < 200 && self.upper_y < start + 1e-3 * self.config.die.height_mm {
+                let f = self.powder.force_on(self.parts.upper)[1];
+                if f <= 0.0 {
+                    since_free += 1;
+                }
+                if self.upper_y - self.bed_top() < clear {
+                    self.upper_y += v;
+                }
+                self.advance()?;
+                self.record(Phase::Unloading, false, false);
+                progress(self, Phase::Unloading);
+            }
+            let row = self.measure(Phase::Unloading, true);
+            unloaded_height = Some(row.compact_height_mm);
+            self.rows.push(row);
+        }
+
+        // ---- ejection ----
+        let mut ejection_force = None;
+        if self.config.phases.ejection {
+            if !self.config.phases.unloading && matches!(c.loading, Loading::Force { .. }) {
+                self.make_upper_kinematic();
+            }
+            // The upper punch out of the way, then the lower punch pushes the tablet out.
+            self.upper_y =
+                1e-3 * self.config.die.height_mm + 0.5 * self.config.die.height_mm * 1e-3;
+            let v = 1e-3 * self.config.phases.ejection_speed_mm_per_s * dt;
+            let top = 1e-3 * self.config.die.height_mm;
+            let mut max_force = 0.0f64;
+            let mut guard = 0usize;
+            loop {
+                let lowest = self
+                    .powder
+                    .colliders()
+                    .iter()
+                    .zip(self.powder.granules())
+                    .map(|(&c, g)| self.world.colliders[c].translation().y as f64 - g.radius)
+                    .fold(f64::INFINITY, f64::min);
+                if lowest > top || guard > max_steps {
+                    break;
+                }
+                guard += 1;
+                self.lower_y += v;
+                self.advance()?;
+                let row = self.measure(Phase::Ejection, false);
+                max_force = max_force.max(row.lower_force_n);
+                self.record(Phase::Ejection, false, false);
+                progress(self, Phase::Ejection);
+            }
+            ejection_force = Some(max_force);
+            let row = self.measure(Phase::Ejection, true);
+            self.rows.push(row);
+        }
+
+        let min_h = end_of_load.compact_height_mm;
+        let axial = max_row.punch_pressure_mpa;
+        Ok(PressOutcome {
+            fill_relative_density: fill_density,
+            max_relative_density: self
+                .rows
+                .iter()
+                .filter(|r| r.phase == Phase::Compression || r.phase == Phase::Dwell)
+                .map(|r| r.relative_density)
+                .fold(0.0, f64::max),
+            max_punch_pressure_mpa: max_row_p,
+            final_relative_density: end_of_load.relative_density,
+            min_compact_height_mm: min_h,
+            unloaded_compact_height_mm: unloaded_height,
+            elastic_recovery_percent: unloaded_height.map(|h| 100.0 * (h - min_h) / min_h),
+            ejection_force_n: ejection_force,
+            stress_ratio_at_max: if axial > 0.0 {
+                max_row.radial_wall_pressure_mpa / axial
+            } else {
+                0.0
+            },
+            max_overlap,
+            mean_overlap_at_max: max_row.mean_overlap,
+            granules: (self.granule_count, self.powder.len()),
+            steps: self.step,
+            force_scale: self.scale,
+        })
+    }
+
+    /// The upper punch face height, m (from its body).
+    fn upper_face(&self) -> f64 {
+        let half = self.world.colliders[self.parts.upper]
+            .shape()
+            .as_cylinder()
+            .map_or(0.0, |c| c.half_height) as f64;
+        self.world.bodies[self.parts.upper_body].translation().y as f64 - half
+    }
+
+    fn make_upper_dynamic(&mut self) {
+        let m = 20.0 * self.powder.totals().mass;
+        let b = &mut self.world.bodies[self.parts.upper_body];
+        b.set_body_type(RigidBodyType::Dynamic, true);
+        b.set_gravity_scale(0.0, true);
+        b.set_enabled_rotations(false, false, false, true);
+        b.set_enabled_translations(false, true, false, true);
+        b.set_additional_mass(m as f32, true);
+        b.set_linear_damping(0.0);
+    }
+
+    fn make_upper_kinematic(&mut self) {
+        self.upper_y = self.upper_face();
+        let b = &mut self.world.bodies[self.parts.upper_body];
+        b.set_body_type(RigidBodyType::KinematicPositionBased, true);
+    }
+
+    /// Sets the force on the dynamic upper punch for a punch pressure, MPa.
+    fn push_upper(&mut self, pressure_mpa: f64) {
+        let f = pressure_mpa * 1e6 * self.bore_area * self.scale;
+        let b = &mut self.world.bodies[self.parts.upper_body];
+        b.reset_forces(true);
+        b.add_force(Vector::new(0.0, -f as f32, 0.0), true);
+    }
+
+    /// Positions, radii, alpha and pressure of every granule (for VTK snapshots).
+    pub fn granule_snapshot(&self) -> (Vec<[f64; 3]>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut pos = Vec::with_capacity(self.powder.len());
+        let mut rad = Vec::with_capacity(self.powder.len());
+        let mut alpha = Vec::with_capacity(self.powder.len());
+        let mut p = Vec::with_capacity(self.powder.len());
+        for (g, &c) in self.powder.granules().zip(self.powder.colliders()) {
+            let t = self.world.colliders[c].translation();
+            pos.push([t.x as f64, t.y as f64, t.z as f64]);
+            rad.push(g.radius);
+            alpha.push(g.alpha);
+            p.push(g.pressure.average);
+        }
+        (pos, rad, alpha, p)
+    }
+}
