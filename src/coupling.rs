@@ -31,7 +31,7 @@
 //! | consistency | `da = L(p(da))`, `L(p)` the law's target increment for pressure `p` |
 //!
 //! `L` is non-decreasing in `p` and `p(da)` is decreasing in `da`, so the root between 0 and
-//! the explicit increment `L(p(0))` is unique; it is found by bisection, and the law is then
+//! the explicit increment `L(p(0))` is unique; it is found by false position (Illinois), and the law is then
 //! stepped with `p(da)`. The granule's `pressure.max` becomes the hardened yield state (the
 //! old maximum plus `da / c`), not the largest pressure measured. The same root finding
 //! applies on the elastic branch (`elastic_dilation`, where `da < 0` and the granule grows
@@ -806,24 +806,49 @@ impl Granule {
         if explicit == 0.0 {
             return p0;
         }
-        // h(da) = L(p(da)) - da changes sign between 0 and the explicit increment.
+        // h(da) = L(p(da)) - da changes sign between 0 (where it is the explicit increment)
+        // and the explicit increment; the Illinois variant of false position keeps the root
+        // bracketed and converges superlinearly (a handful of law evaluations, where
+        // bisection to the same tolerance takes about forty).
         let h = |da: f64| increment(self.pressure_at(radius_after(da))) - da;
-        let (mut lo, mut hi) = (0.0f64, explicit);
-        if h(hi) * h(lo) > 0.0 {
+        // The linearised root brackets it tightly: with the law's slope `c` (`d c` on the
+        // elastic branch) and the contacts' `dp/dda = -K beta / (4 pi r alpha s Y)`,
+        // `da ~ explicit / (1 + c K beta / (4 pi r alpha s Y))`.
+        let omega = params.omega(target);
+        let slope = params.compressibility(omega)
+            * if explicit < 0.0 {
+                params.dilatability()
+            } else {
+                1.0
+            };
+        let ratio = slope * self.stiffness * self.beta
+            / (4.0 * std::f64::consts::PI * self.radius * target * self.modulus);
+        let guess = explicit / (1.0 + ratio.max(0.0));
+        let f_guess = h(guess);
+        let ((mut a, mut fa), (mut b, mut fb)) = if f_guess * explicit > 0.0 {
+            ((guess, f_guess), (explicit, h(explicit)))
+        } else {
+            ((0.0f64, explicit), (guess, f_guess))
+        };
+        if fb * fa > 0.0 {
             // The explicit increment is already consistent (a saturated target).
-            return self.pressure_at(radius_after(hi));
+            return self.pressure_at(radius_after(b));
         }
+        // 1e-9 of the increment: far below the resize tolerance and any physical figure.
+        let tol = 1e-9 * explicit.abs();
         for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            if (hi - lo).abs() <= 1e-13 {
+            if fb == 0.0 || (b - a).abs() <= tol {
                 break;
             }
-            if h(mid) * h(lo) > 0.0 {
-                lo = mid;
+            let c = b - fb * (b - a) / (fb - fa);
+            let fc = h(c);
+            if fc * fb < 0.0 {
+                (a, fa) = (b, fb);
             } else {
-                hi = mid;
+                fa *= 0.5;
             }
+            (b, fb) = (c, fc);
         }
-        self.pressure_at(radius_after(0.5 * (lo + hi)))
+        self.pressure_at(radius_after(b))
     }
 }

@@ -14,7 +14,7 @@
 //! | phase | what happens | ends when |
 //! |---|---|---|
 //! | fill | granules placed and settled, law frozen, real gravity | kinetic energy per granule is small, or `settle_steps` |
-//! | compression | upper punch down at `speed` (or pushed by a pressure ramp), gravity scaled by `s` | the target (density, pressure or depth) is reached, decelerated onto it |
+//! | compression | stop-and-go: the upper punch advances by `increment_strain` of the height, decelerates to rest, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density |
 //! | dwell | upper punch held | `dwell_steps` |
 //! | unloading | upper punch retracts | it has left the compact |
 //! | ejection | lower punch pushes the tablet up and out | the tablet's bottom is above the die |
@@ -188,11 +188,11 @@ pub struct CompressionConfig {
     pub target_relative_density: f64,
     /// Steps over which a displacement-driven punch decelerates onto a stop. Defaults to 50.
     pub decel_steps: usize,
-    /// Pressures, MPa, at which a displacement-driven punch stops and holds for
-    /// `hold_steps` to record a converged point (stop-and-go loading). Defaults to
-    /// [50, 100, 150].
-    pub hold_points_mpa: Vec<f64>,
-    /// Steps held at each hold point. Defaults to 100.
+    /// Stop-and-go loading of a displacement-driven punch: it advances by this fraction of
+    /// the current compact height, decelerates to rest, holds for `hold_steps` and records a
+    /// converged point, until a target is met. Defaults to 0.04.
+    pub increment_strain: f64,
+    /// Steps held at each stop. Defaults to 100.
     pub hold_steps: usize,
 }
 
@@ -205,7 +205,7 @@ impl Default for CompressionConfig {
             target_pressure_mpa: 200.0,
             target_relative_density: 0.95,
             decel_steps: 50,
-            hold_points_mpa: vec![50.0, 100.0, 150.0],
+            increment_strain: 0.04,
             hold_steps: 100,
         }
     }
@@ -416,8 +416,9 @@ impl PressConfig {
                 "(0, 1]",
             ));
         }
-        for &p in &self.compression.hold_points_mpa {
-            positive("compression.hold_points_mpa", p)?;
+        let e = self.compression.increment_strain;
+        if !(e > 0.0 && e < 0.5) {
+            return Err(range_err("compression.increment_strain", e, "(0, 0.5)"));
         }
         positive(
             "phases.unloading_speed_mm_per_s",
@@ -1023,52 +1024,41 @@ impl Press {
         let max_steps = 200_000usize;
         match c.loading {
             Loading::Displacement { speed_mm_per_s } => {
+                // Stop-and-go: each increment accelerates, travels, decelerates onto its stop
+                // (travel per step min(v, remaining / decel_steps)), holds, and records the
+                // converged point. Only the held points are free of the contacts' dashpot.
                 let v = 1e-3 * speed_mm_per_s * dt;
-                let mut holds: Vec<f64> = c
-                    .hold_points_mpa
-                    .iter()
-                    .copied()
-                    .filter(|&p| p < c.target_pressure_mpa)
-                    .collect();
-                holds.sort_by(f64::total_cmp);
-                let mut holds = holds.into_iter().peekable();
-                let mut last_travel = v;
+                let ramp = c.decel_steps.max(1) as f64;
                 loop {
-                    let row = self.measure(Phase::Compression, false);
-                    let done = row.punch_pressure_mpa >= c.target_pressure_mpa
-                        || row.relative_density >= c.target_relative_density;
-                    let at_hold = holds.peek().is_some_and(|&p| row.punch_pressure_mpa >= p);
-                    if done || at_hold || self.step - self.compression_start > max_steps {
-                        // Decelerate onto a stop: travel shrinks geometrically to rest.
-                        let mut travel = last_travel;
-                        for _ in 0..c.decel_steps {
-                            travel *= 1.0 - 4.0 / c.decel_steps as f64;
-                            self.upper_y -= travel.max(0.0);
-                            self.advance()?;
-                            max_overlap = max_overlap.max(self.last_overlap.0);
-                            self.record(Phase::Compression, false, false);
-                            progress(self, Phase::Compression);
-                        }
-                        if done || self.step - self.compression_start > max_steps {
+                    let height = self.upper_y - self.lower_y;
+                    let stop = self.upper_y - c.increment_strain * height;
+                    let mut travel = 0.0f64;
+                    while self.upper_y - stop > 1e-6 * height {
+                        let remaining = self.upper_y - stop;
+                        travel = (travel + v / ramp).min(v).min(remaining / ramp);
+                        self.upper_y -= travel.max(1e-6 * height);
+                        self.advance()?;
+                        max_overlap = max_overlap.max(self.last_overlap.0);
+                        self.record(Phase::Compression, false, false);
+                        progress(self, Phase::Compression);
+                        if self.step - self.compression_start > max_steps {
                             break;
                         }
-                        for _ in 0..c.hold_steps {
-                            self.advance()?;
-                            max_overlap = max_overlap.max(self.last_overlap.0);
-                            progress(self, Phase::Compression);
-                        }
-                        self.record(Phase::Compression, true, true);
-                        holds.next();
-                        // Accelerate again over the same length.
-                        last_travel = 0.0;
-                        continue;
                     }
-                    last_travel = (last_travel + v / c.decel_steps as f64).min(v);
-                    self.upper_y -= last_travel;
-                    self.advance()?;
-                    max_overlap = max_overlap.max(self.last_overlap.0);
-                    self.record(Phase::Compression, false, false);
-                    progress(self, Phase::Compression);
+                    self.upper_y = self.upper_y.max(stop);
+                    for _ in 0..c.hold_steps {
+                        self.advance()?;
+                        max_overlap = max_overlap.max(self.last_overlap.0);
+                        progress(self, Phase::Compression);
+                    }
+                    let row = self.measure(Phase::Compression, true);
+                    self.rows.push(row);
+                    if row.punch_pressure_mpa >= c.target_pressure_mpa
+                        || row.relative_density >= c.target_relative_density
+                        || self.step - self.compression_start > max_steps
+                    {
+                        break;
+                    }
                 }
             }
             Loading::Force { ramp_s } => {

@@ -135,9 +135,13 @@ pub(crate) fn gather(
                     *a += j * n as f64;
                 }
                 contacts += 1;
-                let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
-                let separation = (p2 - p1).dot(normal) as f64;
-                deepest = deepest.max(-separation);
+                // Only a contact that pushes can overlap at rest: skip the pose arithmetic for
+                // the predictive contacts that carry nothing.
+                if j > 0.0 {
+                    let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
+                    let separation = (p2 - p1).dot(normal) as f64;
+                    deepest = deepest.max(-separation);
+                }
             }
         }
         if contacts == 0 {

@@ -24,6 +24,8 @@ pub struct BoxBed {
     pub kinematic_punch: bool,
     /// Seed of the deterministic jitter of the lattice (up to 5% of the radius).
     pub seed: u64,
+    /// Granule-granule friction (walls and punch stay frictionless). Defaults to 0.
+    pub friction: f32,
 }
 
 impl Default for BoxBed {
@@ -35,6 +37,7 @@ impl Default for BoxBed {
             punch_mass_kg: 0.05,
             kinematic_punch: false,
             seed: 12345,
+            friction: 0.0,
         }
     }
 }
@@ -126,6 +129,13 @@ impl BoxBed {
                     let z = (lattice(k) + jitter()).clamp(-half + r, half - r);
                     let y = r * (1.0 + 2.05 * l as f32);
                     let (_, c) = frictionless_ball(world, r, [x, y, z]);
+                    if self.friction > 0.0 {
+                        // Average with itself between granules; the walls' Min rule keeps
+                        // granule-wall contacts frictionless.
+                        let co = &mut world.colliders[c];
+                        co.set_friction(self.friction);
+                        co.set_friction_combine_rule(CoefficientCombineRule::Average);
+                    }
                     powder.add_granule(c, material, &mut world.colliders, &mut world.bodies)?;
                 }
             }
@@ -158,8 +168,16 @@ impl BoxBed {
 
 /// A world tuned for compaction: contact springs of `frequency_hz` with damping ratio 1
 /// (twice the frequency against fixed bodies), the corrective-velocity cap raised to 1000
-/// (the default lets loaded contacts creep), gravity `gravity_m_per_s2` along -y.
-pub fn compaction_world(dt_s: f32, frequency_hz: f32, gravity_m_per_s2: f32) -> PhysicsWorld {
+/// (the default lets loaded contacts creep), gravity `gravity_m_per_s2` along -y, and
+/// Rapier's `length_unit` set to `length_unit_m` (use the granule diameter: Rapier's
+/// prediction distance, slop and recycling distance scale with it, and at the default 1 m a
+/// centimetre granule would carry predictive contacts two radii away).
+pub fn compaction_world(
+    dt_s: f32,
+    frequency_hz: f32,
+    gravity_m_per_s2: f32,
+    length_unit_m: f32,
+) -> PhysicsWorld {
     let mut w = PhysicsWorld {
         gravity: Vector::new(0.0, -gravity_m_per_s2, 0.0),
         ..PhysicsWorld::default()
@@ -169,5 +187,6 @@ pub fn compaction_world(dt_s: f32, frequency_hz: f32, gravity_m_per_s2: f32) -> 
     w.integration_parameters.static_contact_softness =
         SpringCoefficients::new(2.0 * frequency_hz, 1.0);
     w.integration_parameters.normalized_max_corrective_velocity = 1000.0;
+    w.integration_parameters.length_unit = length_unit_m;
     w
 }

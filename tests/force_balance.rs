@@ -51,3 +51,34 @@ fn punch_force_equals_what_the_granules_carry() {
     let on_floor = powder.force_on(bed.floor);
     assert_relative_eq!(-on_floor[1], applied as f64 + weight, max_relative = 1e-3);
 }
+
+/// Overlap reporting: at Rapier's default 30 Hz contacts the loaded bed overlaps far past the
+/// 5% bound and the report warns; with the compaction world's stiff contacts it does not.
+#[test]
+fn soft_contacts_are_reported() {
+    for (frequency, expect_warning) in [(30.0f32, true), (400.0, false)] {
+        let mut w = common::world(5e-4, frequency, 9.81);
+        let config = CouplingConfig {
+            force_scale: 1e-4,
+            ..CouplingConfig::default()
+        };
+        let (mut powder, mat) = common::powder(Settings::default(), config, Material::default());
+        let bed = common::bed::bed(&mut w, &mut powder, mat, 4, 3, 0.01, 0.05, false);
+        w.bodies[bed.punch_body].add_force(Vector::new(0.0, -20.0, 0.0), true);
+        let mut last = None;
+        for _ in 0..1500 {
+            last = Some(common::step(&mut w, &mut powder));
+        }
+        let report = last.unwrap();
+        assert_eq!(
+            report.overlap_warning.is_some(),
+            expect_warning,
+            "{frequency} Hz: {report:?}"
+        );
+        if let Some(warning) = report.overlap_warning {
+            assert!(warning.max_overlap > 0.05 && warning.bound == 0.05);
+        } else {
+            assert!(report.max_overlap < 0.05 && report.mean_overlap < report.max_overlap);
+        }
+    }
+}

@@ -8,9 +8,13 @@ use rapier_powder::{CouplingConfig, Material, PowderPipeline, Settings};
 
 #[allow(unused_imports)]
 pub use rapier_powder::scene::{
-    compaction_world as world, frictionless_ball as ball, frictionless_wall as wall,
-    square_tube as tube,
+    frictionless_ball as ball, frictionless_wall as wall, square_tube as tube,
 };
+
+/// The compaction world at the tests' scale: balls of 1 cm radius, so a 2 cm length unit.
+pub fn world(dt: f32, frequency_hz: f32, gravity: f32) -> PhysicsWorld {
+    rapier_powder::scene::compaction_world(dt, frequency_hz, gravity, 0.02)
+}
 
 /// A plugin with one material; returns it with the material's id.
 pub fn powder(
