@@ -625,9 +625,11 @@ pub struct PressOutcome {
     pub min_compact_height_mm: f64,
     /// Compact height after unloading, mm.
     pub unloaded_compact_height_mm: Option<f64>,
-    /// In-die elastic recovery, % of the height under load.
+    /// In-die elastic recovery, % of the height under load, both measured at the 95th
+    /// percentile of the granule tops (robust to a loose granule on top).
     pub elastic_recovery_percent: Option<f64>,
-    /// Largest ejection force, N.
+    /// Largest ejection force, N: the die wall's friction load while the tablet is pushed out
+    /// (the punch force minus the contacts' dashpot and the tablet's inertia).
     pub ejection_force_n: Option<f64>,
     /// Radial-to-axial die-wall stress ratio at the largest pressure.
     pub stress_ratio_at_max: f64,
@@ -888,12 +890,28 @@ impl Press {
 
     /// The top of the highest granule inside the bore, m.
     fn bed_top(&self) -> f64 {
-        self.powder
+        self.granule_tops().last().copied().unwrap_or(self.lower_y)
+    }
+
+    /// The granule tops `y + r`, sorted, m.
+    fn granule_tops(&self) -> Vec<f64> {
+        let mut tops: Vec<f64> = self
+            .powder
             .colliders()
             .iter()
             .zip(self.powder.granules())
             .map(|(&c, g)| self.world.colliders[c].translation().y as f64 + g.radius)
-            .fold(f64::NEG_INFINITY, f64::max)
+            .collect();
+        tops.sort_by(f64::total_cmp);
+        tops
+    }
+
+    /// A compact height robust to a loose granule on top: the 95th percentile of the granule
+    /// tops above the lower punch, m (used for the elastic recovery, under load and after).
+    fn robust_height(&self) -> f64 {
+        let tops = self.granule_tops();
+        let k = ((tops.len() as f64 - 1.0) * 0.95).round() as usize;
+        tops.get(k).map_or(0.0, |t| t - self.lower_y)
     }
 
     /// The current measurements as a row.
@@ -1098,6 +1116,7 @@ impl Press {
             }
         }
         let end_of_load = self.measure(Phase::Dwell, true);
+        let loaded_robust = self.robust_height();
         self.rows.push(end_of_load);
         let (max_row_p, max_row) = self
             .rows
@@ -1110,6 +1129,7 @@ impl Press {
 
         // ---- unloading ----
         let mut unloaded_height = None;
+        let mut unloaded_robust = None;
         if self.config.phases.unloading {
             if matches!(c.loading, Loading::Force { .. }) {
                 self.make_upper_kinematic();
@@ -1132,6 +1152,7 @@ impl Press {
             }
             let row = self.measure(Phase::Unloading, true);
             unloaded_height = Some(row.compact_height_mm);
+            unloaded_robust = Some(self.robust_height());
             self.rows.push(row);
         }
 
@@ -1163,7 +1184,11 @@ impl Press {
                 self.lower_y += v;
                 self.advance()?;
                 let row = self.measure(Phase::Ejection, false);
-                max_force = max_force.max(row.lower_force_n);
+                // The ejection force is what the die wall resists with (its friction load,
+                // upward): the punch force itself also carries the contacts' dashpot at the
+                // ejection speed, which at the stiffness scale s stands for forces far larger
+                // than any physical one.
+                max_force = max_force.max(-row.wall_friction_n);
                 self.record(Phase::Ejection, false, false);
                 progress(self, Phase::Ejection);
             }
@@ -1186,7 +1211,8 @@ impl Press {
             final_relative_density: end_of_load.relative_density,
             min_compact_height_mm: min_h,
             unloaded_compact_height_mm: unloaded_height,
-            elastic_recovery_percent: unloaded_height.map(|h| 100.0 * (h - min_h) / min_h),
+            elastic_recovery_percent: unloaded_robust
+                .map(|h| 100.0 * (h - loaded_robust) / loaded_robust),
             ejection_force_n: ejection_force,
             stress_ratio_at_max: if axial > 0.0 {
                 max_row.radial_wall_pressure_mpa / axial

@@ -13,6 +13,7 @@
 //! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`) | N/m |
 //! | relief stiffness | `K_i = sum_j k_ij (1 + [j is a granule])` | N/m |
 //! | overlap | `max(0, -(x2 - x1) . n)` of the solver contact points, over the smaller granule radius | - |
+//! | force on a boundary collider | `sum (impulse n + friction impulse) / dt` (friction: substeps x the last substep's, see below) | N |
 //!
 //! Facts about rapier3d 0.36.1 this relies on (checked in its source): `ContactData::impulse`
 //! of a solver contact is the normal impulse of the whole step, summed over substeps; only the
@@ -25,7 +26,7 @@
 
 use rapier3d::geometry::{ColliderHandle, ColliderSet, NarrowPhase};
 use rapier3d::math::Vector;
-use rapier3d::prelude::{IntegrationParameters, RigidBodySet};
+use rapier3d::prelude::{FrictionModel, IntegrationParameters, RigidBodySet};
 
 /// A dense `ColliderHandle -> granule index` table, indexed by the handle's arena slot and
 /// checked against its generation (no hashing in per-step loops).
@@ -67,7 +68,8 @@ impl HandleIndex {
 pub struct BoundaryForce {
     /// The collider (a wall, a punch, any non-granule body's collider).
     pub collider: ColliderHandle,
-    /// The total contact force the granules exert on it, N, world frame.
+    /// The total contact force (normal and friction) the granules exert on it, N, world
+    /// frame.
     pub force: [f64; 3],
     /// The sum of the normal-force magnitudes, N.
     pub normal_force_sum: f64,
@@ -111,6 +113,7 @@ pub(crate) fn gather(
     let omega = |f: f32| (2.0 * std::f64::consts::PI * f as f64).powi(2);
     let omega_dynamic = omega(params.contact_softness.natural_frequency);
     let omega_static = omega(params.static_contact_softness.natural_frequency);
+    let substeps = params.num_solver_iterations.max(1) as f32;
 
     for pair in narrow_phase.contact_pairs() {
         let g1 = granules.index.get(pair.collider1);
@@ -122,8 +125,10 @@ pub(crate) fn gather(
         let mut impulse_vector = [0.0f64; 3];
         let mut contacts = 0usize;
         let mut deepest = 0.0f64;
+        let mut friction = [0.0f64; 3];
         for manifold in pair.solver_manifolds() {
             let normal: Vector = manifold.data.normal;
+            let mut first_point = true;
             for contact in &manifold.data.solver_contacts {
                 let id = contact.contact_indices()[0] as usize;
                 let Some(point) = manifold.points.get(id) else {
@@ -131,6 +136,20 @@ pub(crate) fn gather(
                 };
                 let j = point.data.impulse as f64;
                 impulse += j;
+                // Friction: Rapier 0.36.1 keeps the last substep's friction impulse as a world
+                // vector (`warmstart_tangent_world`) but not the step's total (the Simplified
+                // model writes no `tangent_impulse`, and the Coulomb model's is in a basis it
+                // does not store). The step's total is estimated as substeps x the last
+                // substep's: exact at steady state, as in quasi-static loading. The Simplified
+                // model solves one friction impulse per manifold and copies it to every point.
+                let per_point = params.friction_model == FrictionModel::Coulomb;
+                if per_point || first_point {
+                    let t = point.data.warmstart_tangent_world * substeps;
+                    for (a, v) in friction.iter_mut().zip(t.to_array()) {
+                        *a += v as f64;
+                    }
+                }
+                first_point = false;
                 for (a, n) in impulse_vector.iter_mut().zip(normal.to_array()) {
                     *a += j * n as f64;
                 }
@@ -209,7 +228,12 @@ pub(crate) fn gather(
             _ => None,
         };
         if let Some((collider, sign)) = boundary {
-            let f = impulse_vector.map(|v| sign * v * inv_dt);
+            let mut f = impulse_vector;
+            for (a, t) in f.iter_mut().zip(friction) {
+                // The stored friction impulse points opposite to the normal convention
+                // (checked by the press's force balance: upper = lower + wall friction).
+                *a = sign * (*a - t) * inv_dt;
+            }
             match out.boundary.iter_mut().find(|b| b.collider == collider) {
                 Some(b) => {
                     for (a, v) in b.force.iter_mut().zip(f) {

@@ -1,0 +1,222 @@
+//! The punch press on a small scene (300 granules): densification, force balance, hardening,
+//! elastic recovery, conservation through every phase, and the example end to end.
+#![cfg(feature = "report")]
+
+use rapier_powder::Hardening;
+use rapier_powder::press::{Phase, Press, PressConfig, PressOutcome, PressRow};
+
+/// The default scene with 300 granules and a short stroke to 60 MPa.
+fn small() -> PressConfig {
+    let mut c = PressConfig::from_ron_file("assets/punch_press.ron").expect("default scene");
+    c.granules.count = 300;
+    c.compression.target_pressure_mpa = 60.0;
+    c.compression.increment_strain = 0.08;
+    c.phases.dwell_steps = 150;
+    c.phases.ejection = false;
+    c.record_every = 1;
+    c
+}
+
+fn run(config: PressConfig) -> (PressOutcome, Vec<PressRow>, Press) {
+    let mut press = Press::new(config).expect("scene builds");
+    let n = press.powder.len();
+    let mass = press.powder.totals().mass;
+    let outcome = press
+        .run(|p, phase| {
+            // Mass and granule count hold at every step of every phase.
+            assert_eq!(p.powder.len(), n, "granule lost in {phase:?}");
+            assert_eq!(p.powder.totals().mass, mass, "mass changed in {phase:?}");
+        })
+        .expect("run");
+    let rows = press.rows().to_vec();
+    (outcome, rows, press)
+}
+
+fn converged_loading(rows: &[PressRow]) -> Vec<&PressRow> {
+    rows.iter()
+        .filter(|r| r.phase == Phase::Compression && r.converged)
+        .collect()
+}
+
+#[test]
+fn densifies_balances_and_recovers() {
+    let (outcome, rows, _) = run(small());
+    // Densification: the converged loading points rise monotonically from the fill value.
+    let loading = converged_loading(&rows);
+    assert!(loading.len() >= 4, "{} converged points", loading.len());
+    for w in loading.windows(2) {
+        assert!(w[1].relative_density > w[0].relative_density);
+        assert!(w[1].mean_alpha >= w[0].mean_alpha);
+    }
+    let last = loading.last().unwrap();
+    assert!(last.relative_density > outcome.fill_relative_density + 0.1);
+    assert!(last.mean_alpha > 0.55);
+    assert!(outcome.max_punch_pressure_mpa >= 60.0);
+
+    // No granule leaves the die before ejection.
+    for r in &rows {
+        assert_eq!(
+            r.granules_in_die, 300,
+            "a granule left the die at step {}",
+            r.step
+        );
+    }
+
+    // Force balance at the end of the dwell: the upper punch's load goes to the lower punch
+    // and, by wall friction, to the die wall. The sum of the three, over the upper force, is
+    // the unbalanced part (bed weight at scale s, dashpot residue): within 2%.
+    let end = rows
+        .iter()
+        .rfind(|r| r.phase == Phase::Dwell)
+        .expect("dwell rows");
+    eprintln!(
+        "end of dwell: upper {:.2} N, lower {:.2} N, wall friction {:.2} N",
+        end.upper_force_n, end.lower_force_n, end.wall_friction_n
+    );
+    let residual =
+        (end.upper_force_n - end.lower_force_n - end.wall_friction_n) / end.upper_force_n;
+    assert!(residual.abs() < 0.02, "force balance residual {residual}");
+    // While the punch moves the frictional wall carries part of the load (downward). At rest
+    // Rapier's friction, which has no tangential spring, relaxes: the dwell's residue is small.
+    let moving_wall_load = rows
+        .iter()
+        .filter(|r| r.phase == Phase::Compression && !r.converged && r.punch_pressure_mpa > 20.0)
+        .map(|r| r.wall_friction_n / r.upper_force_n.max(1e-12))
+        .fold(f64::NEG_INFINITY, f64::max);
+    eprintln!("largest wall share of the punch load while moving: {moving_wall_load:.3}");
+    // (measured 0.009 of the punch load at wall friction 0.25)
+    assert!(moving_wall_load > 0.003, "a frictional wall carries load");
+
+    // Elastic recovery with elastic_dilation on.
+    let recovery = outcome.elastic_recovery_percent.expect("unloading ran");
+    eprintln!("elastic recovery {recovery:.2}%");
+    assert!(recovery > 0.5, "recovery {recovery}%");
+}
+
+#[test]
+fn frictionless_wall_passes_the_whole_load() {
+    let mut c = small();
+    c.friction.granule_wall = 0.0;
+    c.phases.unloading = false;
+    let (_, rows, _) = run(c);
+    let end = rows.iter().rfind(|r| r.phase == Phase::Dwell).unwrap();
+    let gap = (end.upper_force_n - end.lower_force_n) / end.upper_force_n;
+    assert!(
+        gap.abs() < 0.02,
+        "upper {} lower {}",
+        end.upper_force_n,
+        end.lower_force_n
+    );
+    assert!(end.wall_friction_n.abs() < 0.02 * end.upper_force_n);
+}
+
+#[test]
+fn hardening_needs_more_force_and_plastic_granules_do_not_recover() {
+    // The same stroke (a fixed number of increments, no pressure target) with and without
+    // hardening, elastic dilation off.
+    let stroke = |hardening: Hardening| {
+        let mut c = small();
+        c.settings.use_hardening = hardening;
+        c.settings.elastic_dilation = false;
+        c.compression.target_pressure_mpa = 1e9;
+        c.compression.target_relative_density = 0.42;
+        c.phases.dwell = false;
+        run(c)
+    };
+    let (hard, hard_rows, _) = stroke(Hardening::Base);
+    let (soft, soft_rows, _) = stroke(Hardening::No);
+    let at = |rows: &[PressRow], d: f64| {
+        converged_loading(rows)
+            .iter()
+            .find(|r| r.relative_density >= d)
+            .map(|r| r.punch_pressure_mpa)
+            .expect("density reached")
+    };
+    let d = 0.4;
+    let (ph, ps) = (at(&hard_rows, d), at(&soft_rows, d));
+    assert!(ph > ps, "hardening {ph} MPa vs none {ps} MPa at D = {d}");
+    // Without elastic dilation the granules give nothing back: what recovery there is comes
+    // from the contact springs alone and is small against the elastic run's.
+    for o in [hard, soft] {
+        let r = o.elastic_recovery_percent.unwrap();
+        eprintln!("plastic recovery {r:.2}%");
+        assert!(r.abs() < 0.5, "plastic recovery {r}%");
+    }
+}
+
+#[test]
+fn example_runs_end_to_end_and_its_files_parse() {
+    let exe = std::env::current_exe()
+        .unwrap()
+        .parent()
+        .and_then(|p| p.parent())
+        .map(|p| p.join("examples").join("punch_press"))
+        .unwrap();
+    if !exe.exists() {
+        // `cargo test` builds the examples; a filtered `cargo test --test press` does not.
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let built = std::process::Command::new(cargo)
+            .args(["build", "--example", "punch_press"])
+            .status()
+            .unwrap();
+        assert!(built.success() && exe.exists(), "{} missing", exe.display());
+    }
+    let out = std::env::temp_dir().join(format!("rapier_powder_press_{}", std::process::id()));
+    let config =
+        std::env::temp_dir().join(format!("rapier_powder_press_{}.ron", std::process::id()));
+    let mut c = small();
+    c.granules.count = 150;
+    c.compression.target_pressure_mpa = 30.0;
+    c.record_every = 20;
+    c.phases.ejection = true;
+    std::fs::write(
+        &config,
+        ron::ser::to_string_pretty(&c, ron::ser::PrettyConfig::default()).unwrap(),
+    )
+    .unwrap();
+    let status = std::process::Command::new(&exe)
+        .args(["--quiet", "--vtk-every", "2000", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let csv = std::fs::read_to_string(out.join("compaction.csv")).unwrap();
+    let mut reader = csv::Reader::from_reader(csv.as_bytes());
+    let rows: Vec<PressRow> = reader.deserialize().collect::<Result<_, _>>().unwrap();
+    assert!(rows.iter().any(|r| r.phase == Phase::Ejection));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["granules"], 150);
+    assert!(summary["outcome"]["ejection_force_n"].as_f64().unwrap() >= 0.0);
+    for png in [
+        "density_vs_pressure.png",
+        "heckel.png",
+        "force_vs_displacement.png",
+    ] {
+        let bytes = std::fs::read(out.join(png)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{png}");
+    }
+    let vtk = std::fs::read_dir(out.join("vtk")).unwrap().count();
+    assert!(vtk >= 1);
+
+    // A bad scene: one clear error naming the field, exit status 2, no output folder left.
+    let bad = std::env::temp_dir().join(format!("rapier_powder_bad_{}.ron", std::process::id()));
+    std::fs::write(&bad, "(granules: (count: 0))").unwrap();
+    let bad_out = out.with_extension("bad");
+    let o = std::process::Command::new(&exe)
+        .args(["--quiet", "--config"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(&bad_out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("granules.count"), "{err}");
+    assert!(!bad_out.exists());
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_file(&config);
+    let _ = std::fs::remove_file(&bad);
+}
