@@ -52,7 +52,7 @@ struct Summary {
     outcome: PressOutcome,
     heckel: Option<HeckelFit>,
     kawakita: Option<KawakitaFit>,
-    /// Relative density at 100 and 200 MPa on the loading curve (interpolated).
+    /// Relative density at 100 and 200 MPa on the converged loading curve (interpolated).
     density_at_100_mpa: Option<f64>,
     density_at_200_mpa: Option<f64>,
     granules: usize,
@@ -108,9 +108,12 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     };
 
     let rows = press.rows();
+    // Fits and figures use the converged points only (the punch at rest after a hold): while
+    // the punch moves, the contacts' dashpot adds a speed-dependent force that at the
+    // stiffness scale stands for far more than any physical stress.
     let loading: Vec<(f64, f64)> = rows
         .iter()
-        .filter(|r| r.phase == Phase::Compression && r.punch_pressure_mpa > 0.0)
+        .filter(|r| r.phase == Phase::Compression && r.converged && r.punch_pressure_mpa > 0.0)
         .map(|r| (r.punch_pressure_mpa, r.relative_density))
         .collect();
     let heckel = heckel_fit_auto(&loading);
@@ -216,7 +219,7 @@ fn write_outputs(
         "relative density",
     )
     .with(
-        "loading",
+        "loading (punch moving: includes the contacts' dashpot)",
         loading
             .iter()
             .map(|r| (r.punch_pressure_mpa, r.relative_density))
@@ -228,7 +231,7 @@ fn write_outputs(
 
     let heckel_points: Vec<(f64, f64)> = loading
         .iter()
-        .filter(|r| r.relative_density < 1.0 && r.punch_pressure_mpa > 0.0)
+        .filter(|r| r.converged && r.relative_density < 1.0 && r.punch_pressure_mpa > 0.0)
         .map(|r| {
             (
                 r.punch_pressure_mpa,

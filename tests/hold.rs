@@ -71,7 +71,7 @@ fn press(return_mapping: bool) -> Press {
         common::step(&mut w, &mut powder);
         forces.push(powder.force_on(bed.punch)[1]);
     }
-    let t0 = touched.expect("punch touched the bed");
+    touched.expect("punch touched the bed");
     assert!(hold_start > 0, "punch reached its stop");
     Press {
         forces,
