@@ -617,7 +617,7 @@ pub struct PressOutcome {
     pub fill_relative_density: f64,
     /// Largest relative density in the die (under load).
     pub max_relative_density: f64,
-    /// Largest upper punch pressure, MPa.
+    /// Largest upper punch pressure of the converged points (punch at rest), MPa.
     pub max_punch_pressure_mpa: f64,
     /// Relative density at the end of the dwell (or compression).
     pub final_relative_density: f64,
@@ -1118,10 +1118,12 @@ impl Press {
         let end_of_load = self.measure(Phase::Dwell, true);
         let loaded_robust = self.robust_height();
         self.rows.push(end_of_load);
+        // The largest pressure of the converged points (the punch at rest): while it moves,
+        // the contacts' dashpot adds a speed-dependent force.
         let (max_row_p, max_row) = self
             .rows
             .iter()
-            .filter(|r| r.phase == Phase::Compression || r.phase == Phase::Dwell)
+            .filter(|r| r.converged && (r.phase == Phase::Compression || r.phase == Phase::Dwell))
             .map(|r| (r.punch_pressure_mpa, *r))
             .fold((f64::NEG_INFINITY, end_of_load), |a, b| {
                 if b.0 > a.0 { b } else { a }
