@@ -386,7 +386,8 @@ impl Material {
     }
 }
 
-fn out_of_range(field: &'static str, value: f64, allowed: &'static str) -> PowderError {
+/// The [`PowderError::OutOfRange`] of one field.
+pub(crate) fn out_of_range(field: &'static str, value: f64, allowed: &'static str) -> PowderError {
     PowderError::OutOfRange {
         field,
         value,
@@ -394,11 +395,21 @@ fn out_of_range(field: &'static str, value: f64, allowed: &'static str) -> Powde
     }
 }
 
-fn non_negative(field: &'static str, value: f64) -> Result<(), PowderError> {
+/// `value` finite and `>= 0`, or the field's error.
+pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<(), PowderError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
         Err(out_of_range(field, value, "[0, inf)"))
+    }
+}
+
+/// `value` finite and `> 0`, or the field's error.
+pub(crate) fn positive(field: &'static str, value: f64) -> Result<(), PowderError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(out_of_range(field, value, "(0, inf)"))
     }
 }
 

@@ -47,7 +47,7 @@ use std::f64::consts::PI;
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Material, Settings};
+use crate::config::{Material, Settings, out_of_range, positive};
 use crate::coupling::{CouplingConfig, MaterialId, PowderPipeline, RadiusMapping};
 use crate::error::PowderError;
 
@@ -298,22 +298,6 @@ impl Default for PressConfig {
     }
 }
 
-fn range_err(field: &'static str, value: f64, allowed: &'static str) -> PowderError {
-    PowderError::OutOfRange {
-        field,
-        value,
-        allowed,
-    }
-}
-
-fn positive(field: &'static str, value: f64) -> Result<(), PowderError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(range_err(field, value, "(0, inf)"))
-    }
-}
-
 impl PressConfig {
     /// Reads and validates a scene file.
     pub fn from_ron_file(path: impl AsRef<std::path::Path>) -> Result<PressConfig, PowderError> {
@@ -334,14 +318,14 @@ impl PressConfig {
         positive("die.bore_diameter_mm", self.die.bore_diameter_mm)?;
         positive("die.height_mm", self.die.height_mm)?;
         if self.die.wall_segments < 12 || self.die.wall_segments > 1024 {
-            return Err(range_err(
+            return Err(out_of_range(
                 "die.wall_segments",
                 self.die.wall_segments as f64,
                 "[12, 1024]",
             ));
         }
         if self.granules.count == 0 || self.granules.count > 1_000_000 {
-            return Err(range_err(
+            return Err(out_of_range(
                 "granules.count",
                 self.granules.count as f64,
                 "[1, 1000000]",
@@ -351,12 +335,12 @@ impl PressConfig {
         match &self.granules.size {
             SizeDistribution::Uniform { spread } => {
                 if !(spread.is_finite() && (0.0..1.0).contains(spread)) {
-                    return Err(range_err("granules.size.spread", *spread, "[0, 1)"));
+                    return Err(out_of_range("granules.size.spread", *spread, "[0, 1)"));
                 }
             }
             SizeDistribution::Fractions(list) => {
                 if list.is_empty() {
-                    return Err(range_err(
+                    return Err(out_of_range(
                         "granules.size.fractions (count)",
                         0.0,
                         "[1, inf)",
@@ -365,11 +349,19 @@ impl PressConfig {
                 for &(r, f) in list {
                     positive("granules.size.fractions radius_mm", r)?;
                     if !(f.is_finite() && f >= 0.0) {
-                        return Err(range_err("granules.size.fractions fraction", f, "[0, inf)"));
+                        return Err(out_of_range(
+                            "granules.size.fractions fraction",
+                            f,
+                            "[0, inf)",
+                        ));
                     }
                 }
                 if list.iter().map(|x| x.1).sum::<f64>() <= 0.0 {
-                    return Err(range_err("granules.size.fractions (sum)", 0.0, "(0, inf)"));
+                    return Err(out_of_range(
+                        "granules.size.fractions (sum)",
+                        0.0,
+                        "(0, inf)",
+                    ));
                 }
             }
         }
@@ -378,7 +370,7 @@ impl PressConfig {
             ("friction.granule_wall", self.friction.granule_wall),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(range_err(field, v, "[0, inf)"));
+                return Err(out_of_range(field, v, "[0, inf)"));
             }
         }
         positive("numerics.dt_s", self.numerics.dt_s)?;
@@ -392,7 +384,7 @@ impl PressConfig {
             self.numerics.contact_damping_ratio,
         )?;
         if self.numerics.substeps == 0 || self.numerics.substeps > 64 {
-            return Err(range_err(
+            return Err(out_of_range(
                 "numerics.substeps",
                 self.numerics.substeps as f64,
                 "[1, 64]",
@@ -410,7 +402,7 @@ impl PressConfig {
         )?;
         let d = self.compression.target_relative_density;
         if !(d > 0.0 && d <= 1.0) {
-            return Err(range_err(
+            return Err(out_of_range(
                 "compression.target_relative_density",
                 d,
                 "(0, 1]",
@@ -418,7 +410,7 @@ impl PressConfig {
         }
         let e = self.compression.increment_strain;
         if !(e > 0.0 && e < 0.5) {
-            return Err(range_err("compression.increment_strain", e, "(0, 0.5)"));
+            return Err(out_of_range("compression.increment_strain", e, "(0, 0.5)"));
         }
         positive(
             "phases.unloading_speed_mm_per_s",
@@ -429,7 +421,7 @@ impl PressConfig {
             self.phases.ejection_speed_mm_per_s,
         )?;
         if self.record_every == 0 {
-            return Err(range_err("record_every", 0.0, "[1, inf)"));
+            return Err(out_of_range("record_every", 0.0, "[1, inf)"));
         }
         // The granules must fit: their solid volume in a loose bed (solid fraction 0.3 of
         // balls) must stand below the die top, and the largest must pass the bore.
@@ -437,7 +429,7 @@ impl PressConfig {
         let r_max = radii.iter().cloned().fold(0.0, f64::max);
         let bore_r = 0.5e-3 * self.die.bore_diameter_mm;
         if 2.0 * r_max >= 0.8 * bore_r {
-            return Err(range_err(
+            return Err(out_of_range(
                 "granules: largest diameter, mm (must be < 0.8 x bore radius)",
                 2e3 * r_max,
                 "(0, 0.8 x bore radius)",
@@ -446,7 +438,7 @@ impl PressConfig {
         let ball_volume: f64 = radii.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
         let column_mm = 1e3 * ball_volume / 0.3 / (PI * bore_r * bore_r);
         if column_mm > self.die.height_mm {
-            return Err(range_err(
+            return Err(out_of_range(
                 "die.height_mm (the granules' loose column is taller, mm)",
                 column_mm,
                 "[column height, inf)",
