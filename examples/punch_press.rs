@@ -218,15 +218,14 @@ fn write_outputs(
         "upper punch pressure (MPa)",
         "relative density",
     )
+    // The converged points only: while the punch moves its force carries the contacts'
+    // dashpot (rows with `converged = false` in the CSV), which would dwarf the curve.
     .with(
-        "loading (punch moving: includes the contacts' dashpot)",
-        loading
-            .iter()
-            .map(|r| (r.punch_pressure_mpa, r.relative_density))
-            .collect(),
+        "loading, punch at rest after each increment",
+        converged.clone(),
         Mark::Line,
     )
-    .with("converged (punch at rest)", converged, Mark::Dots)
+    .with("converged points", converged, Mark::Dots)
     .write_png(&out.join("density_vs_pressure.png"))?;
 
     let heckel_points: Vec<(f64, f64)> = loading
