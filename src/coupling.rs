@@ -126,7 +126,8 @@ pub struct CouplingConfig {
     /// Solve the coupled update (return mapping); off gives the explicit scheme (the law fed
     /// the pressure measured before the shrink), for comparison. Defaults to true.
     pub return_mapping: bool,
-    /// Granule count from which the law runs on rayon's thread pool. Defaults to 2048.
+    /// Granule count from which the contact gather and the law run on rayon's thread pool.
+    /// Defaults to 2048.
     pub parallel_threshold: usize,
     /// The largest overlap of a granule contact, relative to the granule radius, that the run
     /// accepts without a warning in its [`StepReport`]. Defaults to 0.05.
@@ -505,6 +506,7 @@ impl PowderPipeline {
             colliders,
             bodies,
             params,
+            self.handles.len() >= self.config.parallel_threshold,
             &mut self.force,
             &mut self.stiffness,
         );

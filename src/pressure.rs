@@ -24,7 +24,9 @@
 //! loses `k_ij dr`, twice that when the neighbour is a granule that shrinks alike in the
 //! same step.
 
-use rapier3d::geometry::{ColliderHandle, ColliderSet, NarrowPhase};
+use rayon::prelude::*;
+
+use rapier3d::geometry::{ColliderHandle, ColliderSet, ContactPair, NarrowPhase};
 use rapier3d::math::Vector;
 use rapier3d::prelude::{FrictionModel, IntegrationParameters, RigidBodySet};
 
@@ -93,13 +95,164 @@ pub(crate) struct GranuleView<'a> {
     pub(crate) radius: &'a [f64],
 }
 
-/// Zeroes `force` and `stiffness` and fills them from the narrow phase.
+/// What one contact pair contributes (read in parallel, applied in pair order).
+struct PairReading {
+    granules: [Option<u32>; 2],
+    normal_force: f64,
+    relief: f64,
+    overlap: f64,
+    boundary: Option<(ColliderHandle, [f64; 3], usize)>,
+}
+
+/// The step's constants for reading pairs.
+struct PairContext<'a> {
+    granules: &'a GranuleView<'a>,
+    colliders: &'a ColliderSet,
+    bodies: &'a RigidBodySet,
+    inv_dt: f64,
+    omega_dynamic: f64,
+    omega_static: f64,
+    substeps: f32,
+    per_point_friction: bool,
+}
+
+/// Reads one pair's solver contacts (`None` when they carry nothing the gather needs).
+fn read_pair(
+    pair: &ContactPair,
+    g1: Option<usize>,
+    g2: Option<usize>,
+    cx: &PairContext<'_>,
+) -> Option<PairReading> {
+    let (granules, colliders, bodies) = (cx.granules, cx.colliders, cx.bodies);
+    let (inv_dt, omega_dynamic, omega_static, substeps) =
+        (cx.inv_dt, cx.omega_dynamic, cx.omega_static, cx.substeps);
+    let mut impulse = 0.0f64;
+    let mut impulse_vector = [0.0f64; 3];
+    let mut contacts = 0usize;
+    let mut deepest = 0.0f64;
+    let mut friction = [0.0f64; 3];
+    for manifold in pair.solver_manifolds() {
+        let normal: Vector = manifold.data.normal;
+        let mut first_point = true;
+        for contact in &manifold.data.solver_contacts {
+            let id = contact.contact_indices()[0] as usize;
+            let Some(point) = manifold.points.get(id) else {
+                continue;
+            };
+            let j = point.data.impulse as f64;
+            impulse += j;
+            // Friction: Rapier 0.36.1 keeps the last substep's friction impulse as a world
+            // vector (`warmstart_tangent_world`) but not the step's total (the Simplified
+            // model writes no `tangent_impulse`, and the Coulomb model's is in a basis it
+            // does not store). The step's total is estimated as substeps x the last
+            // substep's: exact at steady state, as in quasi-static loading. The Simplified
+            // model solves one friction impulse per manifold and copies it to every point.
+            if cx.per_point_friction || first_point {
+                let t = point.data.warmstart_tangent_world * substeps;
+                for (a, v) in friction.iter_mut().zip(t.to_array()) {
+                    *a += v as f64;
+                }
+            }
+            first_point = false;
+            for (a, n) in impulse_vector.iter_mut().zip(normal.to_array()) {
+                *a += j * n as f64;
+            }
+            contacts += 1;
+            // Only a contact that pushes can overlap at rest: skip the pose arithmetic for
+            // the predictive contacts that carry nothing.
+            if j > 0.0 {
+                let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
+                let separation = (p2 - p1).dot(normal) as f64;
+                deepest = deepest.max(-separation);
+            }
+        }
+    }
+    if contacts == 0 {
+        return None;
+    }
+    let normal_force = impulse * inv_dt;
+
+    // Overlap relative to the smaller granule radius of the pair.
+    let r = match (g1, g2) {
+        (Some(a), Some(b)) => granules.radius[a].min(granules.radius[b]),
+        (Some(a), None) | (None, Some(a)) => granules.radius[a],
+        (None, None) => unreachable!("skipped above"),
+    };
+    let overlap = deepest / r;
+
+    // The pair's spring: reduced mass, and the softness of the solver's choice.
+    let other_mass_and_fixed = |h: ColliderHandle| -> (f64, bool) {
+        let body = colliders
+            .get(h)
+            .and_then(|c| c.parent())
+            .and_then(|b| bodies.get(b));
+        match body {
+            Some(b) if b.is_dynamic() && !b.is_sleeping() => (b.mass() as f64, false),
+            Some(b) if b.is_kinematic() => (f64::INFINITY, false),
+            _ => (f64::INFINITY, true),
+        }
+    };
+    let mass_of = |g: Option<usize>, h: ColliderHandle| match g {
+        Some(i) => (granules.mass[i], false),
+        None => other_mass_and_fixed(h),
+    };
+    let (m1, fixed1) = mass_of(g1, pair.collider1);
+    let (m2, fixed2) = mass_of(g2, pair.collider2);
+    let m_eff = if m1.is_infinite() {
+        m2
+    } else if m2.is_infinite() {
+        m1
+    } else {
+        m1 * m2 / (m1 + m2)
+    };
+    let k = m_eff
+        * if fixed1 || fixed2 {
+            omega_static
+        } else {
+            omega_dynamic
+        };
+    let relief = if g1.is_some() && g2.is_some() {
+        2.0 * k
+    } else {
+        k
+    };
+    // A boundary collider gets the force the granule pushes it with: the impulse on
+    // collider 1 is along -normal, on collider 2 along +normal.
+    let boundary = match (g1, g2) {
+        (Some(_), None) => Some((pair.collider2, 1.0)),
+        (None, Some(_)) => Some((pair.collider1, -1.0)),
+        _ => None,
+    };
+    let boundary = boundary.map(|(collider, sign)| {
+        let mut f = impulse_vector;
+        for (a, t) in f.iter_mut().zip(friction) {
+            // The stored friction impulse points opposite to the normal convention
+            // (checked by the press's force balance: upper = lower + wall friction).
+            *a = sign * (*a - t) * inv_dt;
+        }
+        (collider, f, contacts)
+    });
+    Some(PairReading {
+        granules: [g1.map(|g| g as u32), g2.map(|g| g as u32)],
+        normal_force,
+        relief,
+        overlap,
+        boundary,
+    })
+}
+
+/// Zeroes `force` and `stiffness` and fills them from the narrow phase. Pairs are read on
+/// rayon's pool when `parallel` (reading Rapier's manifolds is latency-bound: independent
+/// pairs overlap their cache misses) and always applied in the narrow phase's pair order, so
+/// serial and parallel runs give identical sums.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn gather(
     granules: &GranuleView<'_>,
     narrow_phase: &NarrowPhase,
     colliders: &ColliderSet,
     bodies: &RigidBodySet,
     params: &IntegrationParameters,
+    parallel: bool,
     force: &mut [f64],
     stiffness: &mut [f64],
 ) -> GatherOutput {
@@ -109,131 +262,46 @@ pub(crate) fn gather(
     if params.dt <= 0.0 {
         return out;
     }
-    let inv_dt = 1.0 / params.dt as f64;
     let omega = |f: f32| (2.0 * std::f64::consts::PI * f as f64).powi(2);
-    let omega_dynamic = omega(params.contact_softness.natural_frequency);
-    let omega_static = omega(params.static_contact_softness.natural_frequency);
-    let substeps = params.num_solver_iterations.max(1) as f32;
+    let cx = PairContext {
+        granules,
+        colliders,
+        bodies,
+        inv_dt: 1.0 / params.dt as f64,
+        omega_dynamic: omega(params.contact_softness.natural_frequency),
+        omega_static: omega(params.static_contact_softness.natural_frequency),
+        substeps: params.num_solver_iterations.max(1) as f32,
+        per_point_friction: params.friction_model == FrictionModel::Coulomb,
+    };
+    let pairs: Vec<(&ContactPair, Option<usize>, Option<usize>)> = narrow_phase
+        .contact_pairs()
+        .filter_map(|pair| {
+            let g1 = granules.index.get(pair.collider1);
+            let g2 = granules.index.get(pair.collider2);
+            (g1.is_some() || g2.is_some()).then_some((pair, g1, g2))
+        })
+        .collect();
+    let read = |&(pair, g1, g2): &(&ContactPair, Option<usize>, Option<usize>)| {
+        read_pair(pair, g1, g2, &cx)
+    };
+    let readings: Vec<PairReading> = if parallel {
+        let mut v = Vec::with_capacity(pairs.len());
+        v.par_extend(pairs.par_iter().filter_map(read));
+        v
+    } else {
+        pairs.iter().filter_map(read).collect()
+    };
 
-    for pair in narrow_phase.contact_pairs() {
-        let g1 = granules.index.get(pair.collider1);
-        let g2 = granules.index.get(pair.collider2);
-        if g1.is_none() && g2.is_none() {
-            continue;
-        }
-        let mut impulse = 0.0f64;
-        let mut impulse_vector = [0.0f64; 3];
-        let mut contacts = 0usize;
-        let mut deepest = 0.0f64;
-        let mut friction = [0.0f64; 3];
-        for manifold in pair.solver_manifolds() {
-            let normal: Vector = manifold.data.normal;
-            let mut first_point = true;
-            for contact in &manifold.data.solver_contacts {
-                let id = contact.contact_indices()[0] as usize;
-                let Some(point) = manifold.points.get(id) else {
-                    continue;
-                };
-                let j = point.data.impulse as f64;
-                impulse += j;
-                // Friction: Rapier 0.36.1 keeps the last substep's friction impulse as a world
-                // vector (`warmstart_tangent_world`) but not the step's total (the Simplified
-                // model writes no `tangent_impulse`, and the Coulomb model's is in a basis it
-                // does not store). The step's total is estimated as substeps x the last
-                // substep's: exact at steady state, as in quasi-static loading. The Simplified
-                // model solves one friction impulse per manifold and copies it to every point.
-                let per_point = params.friction_model == FrictionModel::Coulomb;
-                if per_point || first_point {
-                    let t = point.data.warmstart_tangent_world * substeps;
-                    for (a, v) in friction.iter_mut().zip(t.to_array()) {
-                        *a += v as f64;
-                    }
-                }
-                first_point = false;
-                for (a, n) in impulse_vector.iter_mut().zip(normal.to_array()) {
-                    *a += j * n as f64;
-                }
-                contacts += 1;
-                // Only a contact that pushes can overlap at rest: skip the pose arithmetic for
-                // the predictive contacts that carry nothing.
-                if j > 0.0 {
-                    let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
-                    let separation = (p2 - p1).dot(normal) as f64;
-                    deepest = deepest.max(-separation);
-                }
-            }
-        }
-        if contacts == 0 {
-            continue;
-        }
-        let normal_force = impulse * inv_dt;
-
-        // Overlap relative to the smaller granule radius of the pair.
-        let r = match (g1, g2) {
-            (Some(a), Some(b)) => granules.radius[a].min(granules.radius[b]),
-            (Some(a), None) | (None, Some(a)) => granules.radius[a],
-            (None, None) => unreachable!("skipped above"),
-        };
-        let overlap = deepest / r;
-        out.max_overlap = out.max_overlap.max(overlap);
-        out.overlap_sum += overlap;
+    for reading in readings {
+        out.max_overlap = out.max_overlap.max(reading.overlap);
+        out.overlap_sum += reading.overlap;
         out.overlap_count += 1;
-
-        // The pair's spring: reduced mass, and the softness of the solver's choice.
-        let other_mass_and_fixed = |h: ColliderHandle| -> (f64, bool) {
-            let body = colliders
-                .get(h)
-                .and_then(|c| c.parent())
-                .and_then(|b| bodies.get(b));
-            match body {
-                Some(b) if b.is_dynamic() && !b.is_sleeping() => (b.mass() as f64, false),
-                Some(b) if b.is_kinematic() => (f64::INFINITY, false),
-                _ => (f64::INFINITY, true),
-            }
-        };
-        let mass_of = |g: Option<usize>, h: ColliderHandle| match g {
-            Some(i) => (granules.mass[i], false),
-            None => other_mass_and_fixed(h),
-        };
-        let (m1, fixed1) = mass_of(g1, pair.collider1);
-        let (m2, fixed2) = mass_of(g2, pair.collider2);
-        let m_eff = if m1.is_infinite() {
-            m2
-        } else if m2.is_infinite() {
-            m1
-        } else {
-            m1 * m2 / (m1 + m2)
-        };
-        let k = m_eff
-            * if fixed1 || fixed2 {
-                omega_static
-            } else {
-                omega_dynamic
-            };
-        let relief = if g1.is_some() && g2.is_some() {
-            2.0 * k
-        } else {
-            k
-        };
-        for g in [g1, g2].into_iter().flatten() {
-            force[g] += normal_force;
-            stiffness[g] += relief;
+        for g in reading.granules.into_iter().flatten() {
+            force[g as usize] += reading.normal_force;
+            stiffness[g as usize] += reading.relief;
         }
-
-        // A boundary collider gets the force the granule pushes it with: the impulse on
-        // collider 1 is along -normal, on collider 2 along +normal.
-        let boundary = match (g1, g2) {
-            (Some(_), None) => Some((pair.collider2, 1.0)),
-            (None, Some(_)) => Some((pair.collider1, -1.0)),
-            _ => None,
-        };
-        if let Some((collider, sign)) = boundary {
-            let mut f = impulse_vector;
-            for (a, t) in f.iter_mut().zip(friction) {
-                // The stored friction impulse points opposite to the normal convention
-                // (checked by the press's force balance: upper = lower + wall friction).
-                *a = sign * (*a - t) * inv_dt;
-            }
+        if let Some((collider, f, contacts)) = reading.boundary {
+            let normal_force = reading.normal_force;
             match out.boundary.iter_mut().find(|b| b.collider == collider) {
                 Some(b) => {
                     for (a, v) in b.force.iter_mut().zip(f) {
