@@ -436,6 +436,17 @@ impl PressConfig {
             ));
         }
         let ball_volume: f64 = radii.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
+        // A bed shallower than four granule diameters (at a settled ball fraction of 0.6) is
+        // a few layers carried by single force chains, not a powder compact.
+        let bed_mm = 1e3 * ball_volume / 0.6 / (PI * bore_r * bore_r);
+        let min_mm = 8.0 * self.granules.mean_radius_mm;
+        if bed_mm < min_mm {
+            return Err(out_of_range(
+                "granules.count (the settled bed's depth, mm: add granules or narrow the bore)",
+                bed_mm,
+                "[4 granule diameters, inf)",
+            ));
+        }
         let column_mm = 1e3 * ball_volume / 0.3 / (PI * bore_r * bore_r);
         if column_mm > self.die.height_mm {
             return Err(out_of_range(
@@ -1042,6 +1053,10 @@ impl Press {
                 loop {
                     let height = self.upper_y - self.lower_y;
                     let stop = self.upper_y - c.increment_strain * height;
+                    // Travel per step min(v, remaining / decel_steps): the punch comes onto
+                    // its stop geometrically, which lets the bed relax on the way (a constant
+                    // deceleration of the same length, tried, stops short of converged: the
+                    // held force then depends on the approach).
                     let mut travel = 0.0f64;
                     while self.upper_y - stop > 1e-6 * height {
                         let remaining = self.upper_y - stop;

@@ -9,6 +9,9 @@ use rapier_powder::press::{Phase, Press, PressConfig, PressOutcome, PressRow};
 fn small() -> PressConfig {
     let mut c = PressConfig::from_ron_file("assets/punch_press.ron").expect("default scene");
     c.granules.count = 300;
+    // A 5 mm bore keeps 300 granules a bed about ten diameters deep.
+    c.die.bore_diameter_mm = 5.0;
+    c.die.height_mm = 12.0;
     c.compression.target_pressure_mpa = 60.0;
     c.compression.increment_strain = 0.08;
     c.phases.dwell_steps = 150;
@@ -166,6 +169,7 @@ fn example_runs_end_to_end_and_its_files_parse() {
         std::env::temp_dir().join(format!("rapier_powder_press_{}.ron", std::process::id()));
     let mut c = small();
     c.granules.count = 150;
+    c.die.bore_diameter_mm = 4.0;
     c.compression.target_pressure_mpa = 30.0;
     c.record_every = 20;
     c.phases.ejection = true;
@@ -219,4 +223,26 @@ fn example_runs_end_to_end_and_its_files_parse() {
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_file(&config);
     let _ = std::fs::remove_file(&bad);
+}
+
+#[test]
+fn scenes_that_cannot_make_a_compact_are_refused() {
+    // 300 granules of 0.3 mm in a 10 mm bore settle to about one layer.
+    let mut c = PressConfig::from_ron_file("assets/punch_press.ron").unwrap();
+    c.granules.count = 300;
+    let e = c.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("granules.count") && e.contains("4 granule diameters"),
+        "{e}"
+    );
+    // Granules as wide as the bore.
+    let mut c = PressConfig::from_ron_file("assets/punch_press.ron").unwrap();
+    c.granules.mean_radius_mm = 3.0;
+    let e = c.validate().unwrap_err().to_string();
+    assert!(e.contains("largest diameter"), "{e}");
+    // Too many granules for the die.
+    let mut c = PressConfig::from_ron_file("assets/punch_press.ron").unwrap();
+    c.granules.count = 20_000;
+    let e = c.validate().unwrap_err().to_string();
+    assert!(e.contains("die.height_mm"), "{e}");
 }
