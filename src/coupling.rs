@@ -58,7 +58,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Material, Settings};
 use crate::error::PowderError;
 use crate::law::{GranuleState, LawParams, PressureVector};
-use crate::pressure::{BoundaryForce, GatherOutput, GranuleView, HandleIndex, gather};
+use crate::pressure::{BoundaryForce, GatherOutput, GranuleView, HandleIndex, PairReading, gather};
 
 /// A material registered with [`PowderPipeline::add_material`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -305,6 +305,8 @@ pub struct PowderPipeline {
     stiffness: Vec<f64>,
     p_this: Vec<f64>,
     boundary: Vec<BoundaryForce>,
+    /// The gather's per-pair scratch, kept to avoid a per-step allocation.
+    readings: Vec<PairReading>,
     dropped_total: usize,
     last: StepReport,
 }
@@ -331,6 +333,7 @@ impl PowderPipeline {
             stiffness: Vec::new(),
             p_this: Vec::new(),
             boundary: Vec::new(),
+            readings: Vec::new(),
             dropped_total: 0,
             last: StepReport::default(),
         })
@@ -453,6 +456,10 @@ impl PowderPipeline {
     /// Drops the granules whose collider is no longer in `colliders` (also done at the start
     /// of every update); returns how many. Order of the others is kept.
     pub fn drop_removed(&mut self, colliders: &ColliderSet) -> usize {
+        // The common case, nothing removed, allocates nothing.
+        if self.handles.iter().all(|&h| colliders.get(h).is_some()) {
+            return 0;
+        }
         let keep: Vec<bool> = self
             .handles
             .iter()
@@ -509,6 +516,7 @@ impl PowderPipeline {
             self.handles.len() >= self.config.parallel_threshold,
             &mut self.force,
             &mut self.stiffness,
+            &mut self.readings,
         );
         self.boundary = boundary;
 

@@ -96,7 +96,8 @@ pub(crate) struct GranuleView<'a> {
 }
 
 /// What one contact pair contributes (read in parallel, applied in pair order).
-struct PairReading {
+#[derive(Debug, Clone)]
+pub(crate) struct PairReading {
     granules: [Option<u32>; 2],
     normal_force: f64,
     relief: f64,
@@ -255,6 +256,7 @@ pub(crate) fn gather(
     parallel: bool,
     force: &mut [f64],
     stiffness: &mut [f64],
+    readings: &mut Vec<PairReading>,
 ) -> GatherOutput {
     force.iter_mut().for_each(|f| *f = 0.0);
     stiffness.iter_mut().for_each(|k| *k = 0.0);
@@ -284,15 +286,15 @@ pub(crate) fn gather(
     let read = |&(pair, g1, g2): &(&ContactPair, Option<usize>, Option<usize>)| {
         read_pair(pair, g1, g2, &cx)
     };
-    let readings: Vec<PairReading> = if parallel {
-        let mut v = Vec::with_capacity(pairs.len());
-        v.par_extend(pairs.par_iter().filter_map(read));
-        v
+    // The readings buffer is the caller's, reused from step to step.
+    readings.clear();
+    if parallel {
+        readings.par_extend(pairs.par_iter().filter_map(read));
     } else {
-        pairs.iter().filter_map(read).collect()
-    };
+        readings.extend(pairs.iter().filter_map(read));
+    }
 
-    for reading in readings {
+    for reading in readings.iter() {
         out.max_overlap = out.max_overlap.max(reading.overlap);
         out.overlap_sum += reading.overlap;
         out.overlap_count += 1;
