@@ -2,22 +2,14 @@
 //! than 20%, the total mass stays exact (the plugin's and Rapier's) and no granule leaves.
 mod common;
 
+use rapier_powder::Material;
 use rapier_powder::rapier::prelude::*;
-use rapier_powder::{CouplingConfig, Material, RadiusMapping, Settings};
 
 #[test]
 fn mass_and_count_are_conserved_while_radii_shrink() {
     let mut w = common::world(5e-4, 400.0, 9.81);
-    let config = CouplingConfig {
-        force_scale: 1e-4,
-        radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
-        ..CouplingConfig::default()
-    };
-    let settings = Settings {
-        pressure_avg_time: 0.0,
-        alpha_relaxation_time: 0.0,
-        ..Settings::default()
-    };
+    let config = common::jammed_coupling();
+    let settings = common::instant_settings();
     let material = Material {
         hardening: None,
         ..Material::default()

@@ -4,7 +4,7 @@
 mod common;
 
 use rapier_powder::rapier::prelude::*;
-use rapier_powder::{CouplingConfig, Material, RadiusMapping, Settings};
+use rapier_powder::{Material, Settings};
 
 struct Run {
     /// Punch height and mass-weighted mean alpha at the end of the ramp, of the dwell, of the
@@ -21,16 +21,10 @@ struct Run {
 
 fn run(elastic_dilation: bool) -> Run {
     let mut w = common::world(5e-4, 400.0, 0.0);
-    let config = CouplingConfig {
-        force_scale: 1e-4,
-        radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
-        ..CouplingConfig::default()
-    };
+    let config = common::jammed_coupling();
     let settings = Settings {
-        pressure_avg_time: 0.0,
-        alpha_relaxation_time: 0.0,
         elastic_dilation,
-        ..Settings::default()
+        ..common::instant_settings()
     };
     let material = Material {
         dilatability: Some(0.2),

@@ -16,6 +16,24 @@ pub fn world(dt: f32, frequency_hz: f32, gravity: f32) -> PhysicsWorld {
     rapier_powder::scene::compaction_world(dt, frequency_hz, gravity, 0.02)
 }
 
+/// The coupling the compaction tests share: forces scaled by 1e-4, the jammed radius mapping.
+pub fn jammed_coupling() -> CouplingConfig {
+    CouplingConfig {
+        force_scale: 1e-4,
+        radius_mapping: rapier_powder::RadiusMapping::Jammed { phi_jam: 0.565 },
+        ..CouplingConfig::default()
+    }
+}
+
+/// Settings with no pressure averaging and instant relaxation: the law follows the contacts.
+pub fn instant_settings() -> Settings {
+    Settings {
+        pressure_avg_time: 0.0,
+        alpha_relaxation_time: 0.0,
+        ..Settings::default()
+    }
+}
+
 /// A plugin with one material; returns it with the material's id.
 pub fn powder(
     settings: Settings,
