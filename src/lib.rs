@@ -19,7 +19,8 @@
 //! | [`pressure`] | contact manifolds in, per-granule normal-force sums out |
 //! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
 //! | [`scene`] | ready-made test scenes (a square die bed) and a world tuned for compaction |
-//! | `report` (feature `report`) | CSV and PNG output for drivers and examples |
+//! | [`press`] | the cylindrical punch press: scene, phases, measurements |
+//! | `report` (feature `report`) | CSV, PNG and VTK output; Heckel and Kawakita fits |
 //!
 //! # Units
 //!
