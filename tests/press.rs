@@ -168,7 +168,7 @@ fn example_runs_end_to_end_and_its_files_parse() {
     let config =
         std::env::temp_dir().join(format!("rapier_powder_press_{}.ron", std::process::id()));
     let mut c = small();
-    c.granules.count = 150;
+    c.granules.count = 200;
     c.die.bore_diameter_mm = 4.0;
     c.compression.target_pressure_mpa = 30.0;
     c.record_every = 20;
@@ -178,21 +178,25 @@ fn example_runs_end_to_end_and_its_files_parse() {
         ron::ser::to_string_pretty(&c, ron::ser::PrettyConfig::default()).unwrap(),
     )
     .unwrap();
-    let status = std::process::Command::new(&exe)
+    let run = std::process::Command::new(&exe)
         .args(["--quiet", "--vtk-every", "2000", "--config"])
         .arg(&config)
         .arg("--out")
         .arg(&out)
-        .status()
+        .output()
         .unwrap();
-    assert!(status.success());
+    assert!(
+        run.status.success(),
+        "punch_press failed: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let csv = std::fs::read_to_string(out.join("compaction.csv")).unwrap();
     let mut reader = csv::Reader::from_reader(csv.as_bytes());
     let rows: Vec<PressRow> = reader.deserialize().collect::<Result<_, _>>().unwrap();
     assert!(rows.iter().any(|r| r.phase == Phase::Ejection));
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["granules"], 150);
+    assert_eq!(summary["granules"], 200);
     assert!(summary["outcome"]["ejection_force_n"].as_f64().unwrap() >= 0.0);
     for png in [
         "density_vs_pressure.png",
