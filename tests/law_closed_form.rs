@@ -605,6 +605,13 @@ fn base_hardening_converges_at_first_order_to_the_closed_form() {
         .collect();
     for (w, pair) in errors.windows(2).enumerate() {
         let order = (pair[0] / pair[1]).log2();
+        eprintln!(
+            "N = {:>3} -> {:>3}: error {:.3e} -> {:.3e}, observed order {order:.3}",
+            ns[w],
+            ns[w + 1],
+            pair[0],
+            pair[1]
+        );
         assert!(
             (0.9..=1.1).contains(&order),
             "observed order {order} between N = {} and {}: errors {errors:?}",
