@@ -58,7 +58,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Material, Settings};
 use crate::error::PowderError;
 use crate::law::{GranuleState, LawParams, PressureVector};
-use crate::pressure::{BoundaryForce, GatherOutput, GranuleView, HandleIndex, PairReading, gather};
+use crate::pressure::{BoundaryForce, GatherOutput, GranuleView, HandleIndex, gather};
 
 /// A material registered with [`PowderPipeline::add_material`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -126,7 +126,7 @@ pub struct CouplingConfig {
     /// Solve the coupled update (return mapping); off gives the explicit scheme (the law fed
     /// the pressure measured before the shrink), for comparison. Defaults to true.
     pub return_mapping: bool,
-    /// Granule count from which the contact gather and the law run on rayon's thread pool.
+    /// Granule count from which the law runs on rayon's thread pool.
     /// Defaults to 2048.
     pub parallel_threshold: usize,
     /// The largest overlap of a granule contact, relative to the granule radius, that the run
@@ -304,9 +304,16 @@ pub struct PowderPipeline {
     force: Vec<f64>,
     stiffness: Vec<f64>,
     p_this: Vec<f64>,
+    /// World centre of each granule collider at the last update, m (the gather's skip test).
+    centre: Vec<[f32; 3]>,
+    /// How far each granule moved in the last step, m (infinite before its first update).
+    motion: Vec<f32>,
+    /// Each granule's share of the distance within which a pair may hold solver contacts,
+    /// m (infinite for non-balls and new granules: never skipped).
+    reach: Vec<f32>,
+    /// The gather's pair list, kept to reuse its allocation.
+    candidates: Vec<[u32; 3]>,
     boundary: Vec<BoundaryForce>,
-    /// The gather's per-pair scratch, kept to avoid a per-step allocation.
-    readings: Vec<PairReading>,
     dropped_total: usize,
     last: StepReport,
 }
@@ -332,8 +339,11 @@ impl PowderPipeline {
             force: Vec::new(),
             stiffness: Vec::new(),
             p_this: Vec::new(),
+            centre: Vec::new(),
+            motion: Vec::new(),
+            reach: Vec::new(),
+            candidates: Vec::new(),
             boundary: Vec::new(),
-            readings: Vec::new(),
             dropped_total: 0,
             last: StepReport::default(),
         })
@@ -450,6 +460,9 @@ impl PowderPipeline {
         self.force.push(0.0);
         self.stiffness.push(0.0);
         self.p_this.push(0.0);
+        self.centre.push([f32::NAN; 3]);
+        self.motion.push(f32::INFINITY);
+        self.reach.push(f32::INFINITY);
         Ok(i)
     }
 
@@ -483,6 +496,9 @@ impl PowderPipeline {
         retain(&mut self.force, &keep);
         retain(&mut self.stiffness, &keep);
         retain(&mut self.p_this, &keep);
+        retain(&mut self.centre, &keep);
+        retain(&mut self.motion, &keep);
+        retain(&mut self.reach, &keep);
         self.index.rebuild(&self.handles);
         self.dropped_total += dropped;
         dropped
@@ -498,6 +514,7 @@ impl PowderPipeline {
             integration_parameters: params,
         } = sets;
         let dropped = self.drop_removed(colliders);
+        self.refresh_reach(colliders);
         let GatherOutput {
             boundary,
             max_overlap,
@@ -508,15 +525,16 @@ impl PowderPipeline {
                 index: &self.index,
                 mass: &self.mass,
                 radius: &self.radius,
+                centre: &self.centre,
+                reach: &self.reach,
             },
             narrow_phase,
             colliders,
             bodies,
             params,
-            self.handles.len() >= self.config.parallel_threshold,
             &mut self.force,
             &mut self.stiffness,
-            &mut self.readings,
+            &mut self.candidates,
         );
         self.boundary = boundary;
 
@@ -550,6 +568,31 @@ impl PowderPipeline {
     /// [`PowderPipeline::update`] on a [`PhysicsWorld`].
     pub fn update_world(&mut self, world: &mut PhysicsWorld) -> Result<StepReport, PowderError> {
         self.update(RapierSets::from_world(world))
+    }
+
+    /// Step 1b: each granule's centre, the step's motion and its reach (see
+    /// [`crate::pressure`]'s skip test). One pass over the granule colliders in registration
+    /// order.
+    fn refresh_reach(&mut self, colliders: &ColliderSet) {
+        for i in 0..self.handles.len() {
+            let Some(co) = colliders.get(self.handles[i]) else {
+                continue;
+            };
+            let c = co.position().translation.to_array();
+            let old = self.centre[i];
+            let moved =
+                ((c[0] - old[0]).powi(2) + (c[1] - old[1]).powi(2) + (c[2] - old[2]).powi(2))
+                    .sqrt();
+            // NaN (first update) compares false: such a granule is never skipped.
+            let moved = if moved >= 0.0 { moved } else { f32::INFINITY };
+            let recent = moved.max(self.motion[i]);
+            self.centre[i] = c;
+            self.motion[i] = moved;
+            self.reach[i] = match self.shape[i] {
+                ShapeKind::Ball => co.contact_skin() + 2.0 * recent,
+                ShapeKind::Scaled(_) => f32::INFINITY,
+            };
+        }
     }
 
     /// Step 3: the coupled law on every granule, in parallel above the threshold. The result
@@ -860,5 +903,126 @@ impl Granule {
             (b, fb) = (c, fc);
         }
         self.pressure_at(radius_after(b))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{BoxBed, compaction_world};
+
+    /// The gather's skip test (ball pairs provably apart are not read) never changes what
+    /// the gather sums: a bed falling under gravity, bouncing and settling, then pressed by
+    /// a fast punch, gives bit-identical forces and stiffnesses with and without skipping.
+    #[test]
+    fn skipping_pairs_apart_changes_no_sum() {
+        let r = 0.01f32;
+        let mut world = compaction_world(5e-4, 400.0, 20.0, 2.0 * r);
+        let config = CouplingConfig {
+            force_scale: 1e-3,
+            radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
+            ..CouplingConfig::default()
+        };
+        let settings = Settings {
+            pressure_avg_time: 0.0,
+            alpha_relaxation_time: 0.0,
+            ..Settings::default()
+        };
+        let mut p = PowderPipeline::new(settings, config).unwrap();
+        let id = p.add_material(Material::default()).unwrap();
+        let bed = BoxBed {
+            n_side: 6,
+            layers: 8,
+            radius_m: r,
+            kinematic_punch: true,
+            friction: 0.3,
+            ..BoxBed::default()
+        }
+        .build(&mut world, &mut p, id)
+        .unwrap();
+        let mut y = world.bodies[bed.punch_body].translation().y;
+        let never = vec![f32::INFINITY; p.len()];
+        let (mut skipped_total, mut read_total, mut worst_overlap_gap) = (0usize, 0usize, 0.0f64);
+        let mut punch_force = 0.0f64;
+        for step in 0..900 {
+            if step >= 300 {
+                y -= 0.02 * r;
+                world.bodies[bed.punch_body]
+                    .set_next_kinematic_translation(Vector::new(0.0, y, 0.0));
+            }
+            world.step();
+            p.drop_removed(&world.colliders);
+            p.refresh_reach(&world.colliders);
+            let (mut fa, mut ka) = (vec![0.0; p.len()], vec![0.0; p.len()]);
+            let (mut fb, mut kb) = (fa.clone(), ka.clone());
+            let mut scratch = Vec::new();
+            let params = &world.integration_parameters;
+            fn view<'v>(p: &'v PowderPipeline, reach: &'v [f32]) -> GranuleView<'v> {
+                GranuleView {
+                    index: &p.index,
+                    mass: &p.mass,
+                    radius: &p.radius,
+                    centre: &p.centre,
+                    reach,
+                }
+            }
+            let (np, co, bo) = (&world.narrow_phase, &world.colliders, &world.bodies);
+            let a = gather(
+                &view(&p, &p.reach),
+                np,
+                co,
+                bo,
+                params,
+                &mut fa,
+                &mut ka,
+                &mut scratch,
+            );
+            let b = gather(
+                &view(&p, &never),
+                np,
+                co,
+                bo,
+                params,
+                &mut fb,
+                &mut kb,
+                &mut scratch,
+            );
+            assert_eq!(fa, fb, "force sums differ at step {step}");
+            assert_eq!(ka, kb, "stiffness sums differ at step {step}");
+            assert_eq!(
+                a.boundary, b.boundary,
+                "boundary forces differ at step {step}"
+            );
+            assert_eq!(a.overlap_count, b.overlap_count, "step {step}");
+            let on_punch = a.boundary.iter().find(|f| f.collider == bed.punch);
+            punch_force = punch_force.max(on_punch.map_or(0.0, |f| f.force[1]));
+            // Ball overlaps come from the centres (exact for balls) instead of the contact
+            // anchors, which recycling freezes for up to the recycle distance (0.1 r here).
+            worst_overlap_gap = worst_overlap_gap.max((a.max_overlap - b.max_overlap).abs());
+            let margin = params.prediction_distance() + params.contact_recycle_distance();
+            let v = view(&p, &p.reach);
+            for pair in np.contact_pairs() {
+                if let (Some(i), Some(j)) =
+                    (p.index.get(pair.collider1), p.index.get(pair.collider2))
+                {
+                    if v.apart(i, j, margin) {
+                        skipped_total += 1;
+                    } else {
+                        read_total += 1;
+                    }
+                }
+            }
+            p.run_law(params.dt as f64).unwrap();
+            p.rescale(&mut world.colliders, &mut world.bodies);
+        }
+        assert!(
+            skipped_total > read_total / 4,
+            "the skip test should skip many pairs: {skipped_total} skipped, {read_total} read"
+        );
+        assert!(
+            worst_overlap_gap < 5e-3,
+            "overlap: centres vs anchors differ by {worst_overlap_gap}"
+        );
+        assert!(punch_force > 0.0, "the punch should have been loaded");
     }
 }

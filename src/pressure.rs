@@ -12,7 +12,7 @@
 //! | granule force sum | `F_i = sum_j F_ij` (compression positive) | N |
 //! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`) | N/m |
 //! | relief stiffness | `K_i = sum_j k_ij (1 + [j is a granule])` | N/m |
-//! | overlap | `max(0, -(x2 - x1) . n)` of the solver contact points, over the smaller granule radius | - |
+//! | overlap | `r_i + r_j - |c_i - c_j|` for two balls, else `max(0, -(x2 - x1) . n)` of the solver contact points; over the smaller granule radius | - |
 //! | force on a boundary collider | `sum (impulse n + friction impulse) / dt` (friction: substeps x the last substep's, see below) | N |
 //!
 //! Facts about rapier3d 0.36.1 this relies on (checked in its source): `ContactData::impulse`
@@ -23,8 +23,28 @@
 //! natural frequency. `K_i` is what the granule's own shrink `dr` relieves: each contact
 //! loses `k_ij dr`, twice that when the neighbour is a granule that shrinks alike in the
 //! same step.
-
-use rayon::prelude::*;
+//!
+//! ## Reading only the pairs that can touch
+//!
+//! The narrow phase holds a pair for every overlap of two collider AABBs: in a packed bed
+//! about eleven per granule, of which four to five touch. Reading a pair's manifold is a
+//! cache miss, so the pass skips a pair of two ball granules whose centres are provably too
+//! far apart for it to hold a solver contact, and reads every other pair:
+//!
+//! `|c_i - c_j| > r_i + r_j + (skin_i + 2 m_i) + (skin_j + 2 m_j) + d_pred + d_recycle`,
+//!
+//! with `m` the larger of the granule's travel in this step and the last, `d_pred` the
+//! prediction distance and `d_recycle` the contact recycle distance. Rapier 0.36.1 gives a
+//! pair a solver contact only within `d_pred` plus the skins (or within one step's closing
+//! speed), and a recycled pair keeps its solver contacts only while its relative pose drifts
+//! less than `d_recycle`: the test skips no pair that holds one. Granules of other shapes,
+//! granules before their first update and every pair with a non-granule are always read. A
+//! unit test checks on a falling, bouncing, pressed bed that the sums are bit-identical with
+//! and without skipping. The remaining pairs are read in three short passes (walk and
+//! skip; keep the pairs with solver contacts; read), each asking the CPU ahead of time for
+//! the memory of later pairs, because the pass is bound by memory latency, not arithmetic.
+//! The overlap of two balls is `r_i + r_j - |c_i - c_j|`; other pairs take it from the solver
+//! contact points.
 
 use rapier3d::geometry::{ColliderHandle, ColliderSet, ContactPair, NarrowPhase};
 use rapier3d::math::Vector;
@@ -93,9 +113,27 @@ pub(crate) struct GranuleView<'a> {
     pub(crate) index: &'a HandleIndex,
     pub(crate) mass: &'a [f64],
     pub(crate) radius: &'a [f64],
+    /// World centres at this update, m.
+    pub(crate) centre: &'a [[f32; 3]],
+    /// Per-granule reach of the skip test, m (infinite: never skipped).
+    pub(crate) reach: &'a [f32],
 }
 
-/// What one contact pair contributes (read in parallel, applied in pair order).
+impl GranuleView<'_> {
+    /// Whether two ball granules are provably too far apart to hold a solver contact (see
+    /// the module docs), so their pair need not be read.
+    #[inline]
+    pub(crate) fn apart(&self, a: usize, b: usize, margin: f32) -> bool {
+        let (ca, cb) = (self.centre[a], self.centre[b]);
+        let d2 = (ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2) + (ca[2] - cb[2]).powi(2);
+        let reach =
+            (self.radius[a] + self.radius[b]) as f32 + self.reach[a] + self.reach[b] + margin;
+        // Infinite reach never skips; NaN centres compare false.
+        reach.is_finite() && d2 > reach * reach
+    }
+}
+
+/// What one contact pair contributes.
 #[derive(Debug, Clone)]
 pub(crate) struct PairReading {
     granules: [Option<u32>; 2],
@@ -132,6 +170,12 @@ fn read_pair(
     let mut contacts = 0usize;
     let mut deepest = 0.0f64;
     let mut friction = [0.0f64; 3];
+    let mut pushes = false;
+    // Two balls with known centres: their overlap is r1 + r2 - |c1 - c2| (no body lookups).
+    let balls = match (g1, g2) {
+        (Some(a), Some(b)) => granules.reach[a].is_finite() && granules.reach[b].is_finite(),
+        _ => false,
+    };
     for manifold in pair.solver_manifolds() {
         let normal: Vector = manifold.data.normal;
         let mut first_point = true;
@@ -161,7 +205,8 @@ fn read_pair(
             contacts += 1;
             // Only a contact that pushes can overlap at rest: skip the pose arithmetic for
             // the predictive contacts that carry nothing.
-            if j > 0.0 {
+            pushes |= j > 0.0;
+            if j > 0.0 && !balls {
                 let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
                 let separation = (p2 - p1).dot(normal) as f64;
                 deepest = deepest.max(-separation);
@@ -172,6 +217,13 @@ fn read_pair(
         return None;
     }
     let normal_force = impulse * inv_dt;
+    if let (true, true, Some(a), Some(b)) = (pushes, balls, g1, g2) {
+        let (ca, cb) = (granules.centre[a], granules.centre[b]);
+        let d = ((ca[0] - cb[0]) as f64)
+            .hypot((ca[1] - cb[1]) as f64)
+            .hypot((ca[2] - cb[2]) as f64);
+        deepest = (granules.radius[a] + granules.radius[b] - d).max(0.0);
+    }
 
     // Overlap relative to the smaller granule radius of the pair.
     let r = match (g1, g2) {
@@ -242,10 +294,26 @@ fn read_pair(
     })
 }
 
-/// Zeroes `force` and `stiffness` and fills them from the narrow phase. Pairs are read on
-/// rayon's pool when `parallel` (reading Rapier's manifolds is latency-bound: independent
-/// pairs overlap their cache misses) and always applied in the narrow phase's pair order, so
-/// serial and parallel runs give identical sums.
+/// How many pairs ahead the read pass asks for a pair's contact buffers.
+const PREFETCH_AHEAD: usize = 8;
+
+/// Hints the CPU to bring the cache line at `ptr` into cache; never dereferences it.
+#[inline(always)]
+fn prefetch<T>(ptr: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use core::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: SSE is part of the x86_64 baseline, and a prefetch is only a hint: it
+        // never faults and reads nothing the program can observe, whatever the address.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(ptr.cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = ptr;
+}
+
+/// Zeroes `force` and `stiffness` and fills them from the narrow phase, in the narrow phase's
+/// pair order (one serial pass: the sums are the same on every run). Pairs of two balls
+/// that are provably apart are not read (see the module docs).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn gather(
     granules: &GranuleView<'_>,
@@ -253,10 +321,9 @@ pub(crate) fn gather(
     colliders: &ColliderSet,
     bodies: &RigidBodySet,
     params: &IntegrationParameters,
-    parallel: bool,
     force: &mut [f64],
     stiffness: &mut [f64],
-    readings: &mut Vec<PairReading>,
+    candidates: &mut Vec<[u32; 3]>,
 ) -> GatherOutput {
     force.iter_mut().for_each(|f| *f = 0.0);
     stiffness.iter_mut().for_each(|k| *k = 0.0);
@@ -275,52 +342,99 @@ pub(crate) fn gather(
         substeps: params.num_solver_iterations.max(1) as f32,
         per_point_friction: params.friction_model == FrictionModel::Coulomb,
     };
-    let pairs: Vec<(&ContactPair, Option<usize>, Option<usize>)> = narrow_phase
-        .contact_pairs()
-        .filter_map(|pair| {
-            let g1 = granules.index.get(pair.collider1);
-            let g2 = granules.index.get(pair.collider2);
-            (g1.is_some() || g2.is_some()).then_some((pair, g1, g2))
-        })
-        .collect();
-    let read = |&(pair, g1, g2): &(&ContactPair, Option<usize>, Option<usize>)| {
-        read_pair(pair, g1, g2, &cx)
-    };
-    // The readings buffer is the caller's, reused from step to step.
-    readings.clear();
-    if parallel {
-        readings.par_extend(pairs.par_iter().filter_map(read));
-    } else {
-        readings.extend(pairs.iter().filter_map(read));
-    }
-
-    for reading in readings.iter() {
-        out.max_overlap = out.max_overlap.max(reading.overlap);
-        out.overlap_sum += reading.overlap;
-        out.overlap_count += 1;
-        for g in reading.granules.into_iter().flatten() {
-            force[g as usize] += reading.normal_force;
-            stiffness[g as usize] += reading.relief;
+    // Beyond the prediction distance a pair gets no new solver contact, and a recycled
+    // pair keeps its old ones only while its pose drifts less than the recycle distance.
+    let margin = params.prediction_distance() + params.contact_recycle_distance();
+    let edges = narrow_phase.contact_graph().raw_graph().raw_edges();
+    let slot = |g: Option<usize>| g.map_or(NONE, |g| g as u32);
+    let unslot = |g: u32| (g != NONE).then_some(g as usize);
+    // Pass 1: the pairs with a granule, less the ball pairs provably apart (a sequential walk
+    // of the contact graph's edges).
+    candidates.clear();
+    for (e, edge) in edges.iter().enumerate() {
+        if let Some(ahead) = edges.get(e + 2 * PREFETCH_AHEAD) {
+            prefetch(&raw const ahead.weight.collider1);
         }
-        if let Some((collider, f, contacts)) = reading.boundary {
-            let normal_force = reading.normal_force;
-            match out.boundary.iter_mut().find(|b| b.collider == collider) {
-                Some(b) => {
-                    for (a, v) in b.force.iter_mut().zip(f) {
-                        *a += v;
-                    }
-                    b.normal_force_sum += normal_force;
-                    b.contacts += contacts;
-                }
-                None => out.boundary.push(BoundaryForce {
-                    collider,
-                    force: f,
-                    normal_force_sum: normal_force,
-                    contacts,
-                }),
+        let pair = &edge.weight;
+        let g1 = granules.index.get(pair.collider1);
+        let g2 = granules.index.get(pair.collider2);
+        match (g1, g2) {
+            (None, None) => continue,
+            (Some(a), Some(b)) if granules.apart(a, b, margin) => continue,
+            _ => candidates.push([e as u32, slot(g1), slot(g2)]),
+        }
+    }
+    // Pass 2: the pairs with solver contacts. A short loop whose manifold loads do not
+    // depend on each other, so the CPU overlaps their cache misses.
+    let mut kept = 0;
+    for k in 0..candidates.len() {
+        if let Some(ahead) = candidates.get(k + 2 * PREFETCH_AHEAD) {
+            prefetch(&raw const edges[ahead[0] as usize].weight.contacts);
+        }
+        if let Some(ahead) = candidates.get(k + PREFETCH_AHEAD) {
+            for m in edges[ahead[0] as usize].weight.solver_manifolds() {
+                prefetch(m);
             }
+        }
+        let c = candidates[k];
+        if edges[c[0] as usize].weight.has_any_active_contact() {
+            candidates[kept] = c;
+            kept += 1;
+        }
+    }
+    candidates.truncate(kept);
+    // Pass 3: read them in order, asking ahead for the contact buffers of later pairs.
+    for (k, c) in candidates.iter().enumerate() {
+        if let Some(ahead) = candidates.get(k + 2 * PREFETCH_AHEAD) {
+            for m in edges[ahead[0] as usize].weight.solver_manifolds() {
+                prefetch(m);
+            }
+        }
+        if let Some(ahead) = candidates.get(k + PREFETCH_AHEAD) {
+            for m in edges[ahead[0] as usize].weight.solver_manifolds() {
+                prefetch(m.data.solver_contacts.as_ptr());
+                prefetch(m.points.as_ptr());
+            }
+        }
+        let pair = &edges[c[0] as usize].weight;
+        if let Some(reading) = read_pair(pair, unslot(c[1]), unslot(c[2]), &cx) {
+            apply_reading(&reading, force, stiffness, &mut out);
         }
     }
     out.boundary.sort_by_key(|b| b.collider.into_raw_parts());
     out
+}
+
+/// Adds one pair's reading to the granules' sums and the boundary forces.
+fn apply_reading(
+    reading: &PairReading,
+    force: &mut [f64],
+    stiffness: &mut [f64],
+    out: &mut GatherOutput,
+) {
+    out.max_overlap = out.max_overlap.max(reading.overlap);
+    out.overlap_sum += reading.overlap;
+    out.overlap_count += 1;
+    for g in reading.granules.into_iter().flatten() {
+        force[g as usize] += reading.normal_force;
+        stiffness[g as usize] += reading.relief;
+    }
+    if let Some((collider, f, contacts)) = reading.boundary {
+        let normal_force = reading.normal_force;
+        match out.boundary.iter_mut().find(|b| b.collider == collider) {
+            Some(b) => {
+                for (a, v) in b.force.iter_mut().zip(f) {
+                    *a += v;
+                }
+                b.normal_force_sum += normal_force;
+                b.contacts += contacts;
+            }
+            None => out.boundary.push(BoundaryForce {
+                collider,
+                force: f,
+                normal_force_sum: normal_force,
+                contacts,
+            }),
+        }
+    }
 }
