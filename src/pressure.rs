@@ -219,9 +219,10 @@ fn read_pair(
     let normal_force = impulse * inv_dt;
     if let (true, true, Some(a), Some(b)) = (pushes, balls, g1, g2) {
         let (ca, cb) = (granules.centre[a], granules.centre[b]);
-        let d = ((ca[0] - cb[0]) as f64)
-            .hypot((ca[1] - cb[1]) as f64)
-            .hypot((ca[2] - cb[2]) as f64);
+        let d = (ca[0] as f64 - cb[0] as f64).powi(2)
+            + (ca[1] as f64 - cb[1] as f64).powi(2)
+            + (ca[2] as f64 - cb[2] as f64).powi(2);
+        let d = d.sqrt();
         deepest = (granules.radius[a] + granules.radius[b] - d).max(0.0);
     }
 
