@@ -154,6 +154,16 @@ impl LawParams {
         ((alpha - self.alpha_min) * self.inv_span).clamp(0.0, 1.0)
     }
 
+    /// The compressibility at a target density: `compressibility(omega(alpha_target))`, without
+    /// computing `omega` when no hardening model uses it.
+    pub fn compressibility_at(&self, alpha_target: f64) -> f64 {
+        match self.hardening {
+            // `compressibility` of any omega: c0, clamped at 0 the same way.
+            Hardening::No => self.c0.max(0.0),
+            _ => self.compressibility(self.omega(alpha_target)),
+        }
+    }
+
     /// The hardened compressibility `c(omega) >= 0` (step 2 of the update).
     pub fn compressibility(&self, omega: f64) -> f64 {
         let power = |x: f64| if self.non_linear { x.powf(self.n) } else { x };
@@ -256,80 +266,114 @@ impl GranuleState {
             });
         }
 
-        let mut next = *self;
-        next.average_pressure(p_this, dt, params);
-        next.apply_branches(params);
-        next.relax(dt, params);
-
-        let PressureVector {
-            average,
-            max_lower,
-            max,
-        } = next.pressure;
-        for (quantity, value) in [
-            ("pressure.average", average),
-            ("pressure.max_lower", max_lower),
-            ("pressure.max", max),
-        ] {
-            if !value.is_finite() {
-                return Err(PowderError::NonFinite { quantity, value });
-            }
-        }
-        *self = next;
+        // Only step 1 can fail (a finite pressure averaged into an overflow); it fails before
+        // anything is written, so an error leaves the state as it was.
+        self.average_pressure(p_this, dt, params)?;
+        self.apply_branches(params);
+        self.relax(dt, params);
+        // Given a finite average every result is finite: `max_lower` is the average, `max` is
+        // the average, unchanged, or `max(0, pm - drop)` with `pm` in `[0, MAX]` and `drop` in
+        // `(0, MAX]`; so the finiteness check is step 1's alone.
+        debug_assert!(
+            self.pressure.max_lower.is_finite() && self.pressure.max.is_finite(),
+            "{:?}",
+            self.pressure
+        );
         Ok(())
     }
 
-    /// Step 1: the sliding average.
-    fn average_pressure(&mut self, p_this: f64, dt: f64, params: &LawParams) {
+    /// Step 1: the sliding average. Without averaging (`pressure_avg_time` 0, or a step at
+    /// least as long) it is the finite input itself and needs no check.
+    fn average_pressure(
+        &mut self,
+        p_this: f64,
+        dt: f64,
+        params: &LawParams,
+    ) -> Result<(), PowderError> {
         let tau = params.pressure_avg_time;
-        self.pressure.average = if tau == 0.0 || dt >= tau {
-            p_this
-        } else {
-            let w = dt / tau;
-            w * p_this + (1.0 - w) * self.pressure.average
-        };
+        if tau == 0.0 || dt >= tau {
+            self.pressure.average = p_this;
+            return Ok(());
+        }
+        let w = dt / tau;
+        let average = w * p_this + (1.0 - w) * self.pressure.average;
+        if !average.is_finite() {
+            return Err(PowderError::NonFinite {
+                quantity: "pressure.average",
+                value: average,
+            });
+        }
+        self.pressure.average = average;
+        Ok(())
     }
 
     /// Steps 2 to 4: compressibility, the branches and the clamp of the target.
+    ///
+    /// The compressibility (a hardening model's `omega`, `powf` or `exp`) is evaluated only on
+    /// a branch that moves the target, and the dilatability's product only where it is not
+    /// zero anyway: without elastic dilation, holding and unloading in compression cost a
+    /// comparison, and an unchanged target (already in range) is not clamped again.
     fn apply_branches(&mut self, params: &LawParams) {
         let p = self.pressure.average;
         let pl = self.pressure.max_lower;
         let pm = self.pressure.max;
-        let c = params.compressibility(params.omega(self.alpha_target));
-        let dc = times(params.d, c);
+        let target = self.alpha_target;
+        let c = || params.compressibility_at(target);
+        // `times(times(d, c), dp)`, skipping `c` when the product is 0 for either other factor.
+        let elastic = |c: f64, dp: f64| {
+            if params.d == 0.0 || dp == 0.0 {
+                0.0
+            } else {
+                times(times(params.d, c), dp)
+            }
+        };
 
         if p > pm {
+            let c = c();
             let mut increment = times(c, p - pm);
             if params.elastic_dilation {
-                increment += times(dc, pm - pl);
+                increment += elastic(c, pm - pl);
             }
-            self.alpha_target += increment;
+            self.set_target(target + increment, params);
             self.pressure.max = p;
         } else if params.elastic_dilation {
-            self.alpha_target += times(dc, p - pl);
+            if params.d != 0.0 && p != pl {
+                self.set_target(target + elastic(c(), p - pl), params);
+            }
         } else {
             let floor = pl.min(0.0);
             if p < floor {
                 let drop = floor - p;
-                self.alpha_target -= times(dc, drop);
+                if params.d != 0.0 {
+                    self.set_target(target - elastic(c(), drop), params);
+                }
                 self.pressure.max = (pm - drop).max(0.0);
             }
         }
         self.pressure.max_lower = p;
-        // Increments are finite or +-inf (never NaN), so the clamp always lands in range.
-        self.alpha_target = self.alpha_target.clamp(params.alpha_min, 1.0);
     }
 
-    /// Step 5: relaxation of alpha toward its target.
+    /// Step 4: a moved target, clamped to `[alpha_min, 1]`. Increments are finite or +-inf
+    /// (never NaN), so the clamp always lands in range.
+    fn set_target(&mut self, target: f64, params: &LawParams) {
+        self.alpha_target = target.clamp(params.alpha_min, 1.0);
+    }
+
+    /// Step 5: relaxation of alpha toward its target. The rate `dt / alpha_relaxation_time`
+    /// is computed only when a finite rate limits the move (instant relaxation, and
+    /// compression without `slow_compression`, set alpha to the target).
     fn relax(&mut self, dt: f64, params: &LawParams) {
         let tau = params.alpha_relaxation_time;
-        let rate = if tau == 0.0 { f64::INFINITY } else { dt / tau };
         let target = self.alpha_target;
         if target < self.alpha {
-            self.alpha = target.max(self.alpha - rate);
+            self.alpha = if tau == 0.0 {
+                target
+            } else {
+                target.max(self.alpha - dt / tau)
+            };
         } else if target > self.alpha {
-            self.alpha = if params.slow_compression {
-                target.min(self.alpha + rate)
+            self.alpha = if params.slow_compression && tau != 0.0 {
+                target.min(self.alpha + dt / tau)
             } else {
                 target
             };
