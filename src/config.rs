@@ -387,11 +387,15 @@ impl Material {
 }
 
 /// The [`PowderError::OutOfRange`] of one field.
-pub(crate) fn out_of_range(field: &'static str, value: f64, allowed: &'static str) -> PowderError {
+pub(crate) fn out_of_range(
+    field: impl Into<std::borrow::Cow<'static, str>>,
+    value: f64,
+    allowed: impl Into<std::borrow::Cow<'static, str>>,
+) -> PowderError {
     PowderError::OutOfRange {
-        field,
+        field: field.into(),
         value,
-        allowed,
+        allowed: allowed.into(),
     }
 }
 

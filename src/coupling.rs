@@ -97,15 +97,15 @@ impl RadiusMapping {
             RadiusMapping::Volume => Ok(()),
             RadiusMapping::Jammed { phi_jam } if phi_jam > 0.0 && phi_jam < 1.0 => Ok(()),
             RadiusMapping::Jammed { phi_jam } => Err(PowderError::OutOfRange {
-                field: "coupling.radius_mapping.phi_jam",
+                field: "coupling.radius_mapping.phi_jam".into(),
                 value: phi_jam,
-                allowed: "(0, 1)",
+                allowed: "(0, 1)".into(),
             }),
             RadiusMapping::Exponent(b) if b.is_finite() && b >= 0.0 => Ok(()),
             RadiusMapping::Exponent(b) => Err(PowderError::OutOfRange {
-                field: "coupling.radius_mapping.beta",
+                field: "coupling.radius_mapping.beta".into(),
                 value: b,
-                allowed: "[0, inf)",
+                allowed: "[0, inf)".into(),
             }),
         }
     }
@@ -152,23 +152,23 @@ impl CouplingConfig {
     pub fn validate(&self) -> Result<(), PowderError> {
         if !(self.force_scale.is_finite() && self.force_scale > 0.0) {
             return Err(PowderError::OutOfRange {
-                field: "coupling.force_scale",
+                field: "coupling.force_scale".into(),
                 value: self.force_scale,
-                allowed: "(0, inf)",
+                allowed: "(0, inf)".into(),
             });
         }
         if !(self.resize_tolerance.is_finite() && self.resize_tolerance >= 0.0) {
             return Err(PowderError::OutOfRange {
-                field: "coupling.resize_tolerance",
+                field: "coupling.resize_tolerance".into(),
                 value: self.resize_tolerance,
-                allowed: "[0, inf)",
+                allowed: "[0, inf)".into(),
             });
         }
         if !(self.max_overlap_warning.is_finite() && self.max_overlap_warning > 0.0) {
             return Err(PowderError::OutOfRange {
-                field: "coupling.max_overlap_warning",
+                field: "coupling.max_overlap_warning".into(),
                 value: self.max_overlap_warning,
-                allowed: "(0, inf)",
+                allowed: "(0, inf)".into(),
             });
         }
         self.radius_mapping.validate()
@@ -436,9 +436,9 @@ impl PowderPipeline {
         };
         if !(r0.is_finite() && r0 > 0.0) {
             return Err(PowderError::OutOfRange {
-                field: "granule radius",
+                field: "granule radius".into(),
                 value: r0,
-                allowed: "(0, inf) m",
+                allowed: "(0, inf) m".into(),
             });
         }
         let volume = 4.0 / 3.0 * std::f64::consts::PI * r0.powi(3);

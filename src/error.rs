@@ -4,6 +4,7 @@
 //! given, and what would have been accepted, so a caller can both show it to a user and match
 //! on it. Nothing in this crate panics on user input; it returns one of these instead.
 
+use std::borrow::Cow;
 use std::path::PathBuf;
 
 /// Everything that can go wrong in rapier-powder.
@@ -14,11 +15,11 @@ pub enum PowderError {
     #[error("{field} = {value} is out of range: allowed {allowed}")]
     OutOfRange {
         /// The field, with its owner (`material.alpha_min`, `settings.pressure_avg_time`).
-        field: &'static str,
+        field: Cow<'static, str>,
         /// The value that was given.
         value: f64,
         /// The allowed range, in interval notation (`(0, 1)`, `[0, inf)`).
-        allowed: &'static str,
+        allowed: Cow<'static, str>,
     },
 
     /// A field that the chosen model needs was left out.

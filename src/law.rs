@@ -260,9 +260,9 @@ impl GranuleState {
         }
         if dt <= 0.0 {
             return Err(PowderError::OutOfRange {
-                field: "dt",
+                field: "dt".into(),
                 value: dt,
-                allowed: "(0, inf) s",
+                allowed: "(0, inf) s".into(),
             });
         }
 

@@ -194,6 +194,10 @@ pub struct CompressionConfig {
     pub increment_strain: f64,
     /// Steps held at each stop. Defaults to 100.
     pub hold_steps: usize,
+    /// The decelerating punch counts as at its stop once the remaining travel is below this
+    /// fraction of the compact height (the geometric approach never arrives exactly; every
+    /// factor of 10 looser saves `decel_steps * ln 10` steps per stop). Defaults to 1e-6.
+    pub stop_tolerance: f64,
 }
 
 impl Default for CompressionConfig {
@@ -207,6 +211,7 @@ impl Default for CompressionConfig {
             decel_steps: 50,
             increment_strain: 0.04,
             hold_steps: 100,
+            stop_tolerance: 1e-6,
         }
     }
 }
@@ -373,8 +378,17 @@ impl PressConfig {
                 return Err(out_of_range(field, v, "[0, inf)"));
             }
         }
-        positive("numerics.dt_s", self.numerics.dt_s)?;
-        positive("numerics.fill_dt_s", self.numerics.fill_dt_s)?;
+        // Below 1e-7 s Rapier's f32 positions stop moving (a 1e-7 s step of a settled bed
+        // moves granules by less than an f32 ulp); above 1e-3 s granules escape the die
+        // (measured in `tests/extremes.rs`).
+        for (field, dt) in [
+            ("numerics.dt_s", self.numerics.dt_s),
+            ("numerics.fill_dt_s", self.numerics.fill_dt_s),
+        ] {
+            if !(1e-7..=1e-3).contains(&dt) {
+                return Err(out_of_range(field, dt, "[1e-7, 1e-3] s"));
+            }
+        }
         positive(
             "numerics.contact_frequency_hz",
             self.numerics.contact_frequency_hz,
@@ -408,6 +422,10 @@ impl PressConfig {
                 "(0, 1]",
             ));
         }
+        let t = self.compression.stop_tolerance;
+        if !(t > 0.0 && t <= 0.01) {
+            return Err(out_of_range("compression.stop_tolerance", t, "(0, 0.01]"));
+        }
         let e = self.compression.increment_strain;
         if !(e > 0.0 && e < 0.5) {
             return Err(out_of_range("compression.increment_strain", e, "(0, 0.5)"));
@@ -429,30 +447,57 @@ impl PressConfig {
         let r_max = radii.iter().cloned().fold(0.0, f64::max);
         let bore_r = 0.5e-3 * self.die.bore_diameter_mm;
         if 2.0 * r_max >= 0.8 * bore_r {
+            // The mean radius whose largest granule (mean x (1 + spread)) just fits.
+            let limit_mm = 1e3 * 0.4 * bore_r * self.granules.mean_radius_mm / (1e3 * r_max);
             return Err(out_of_range(
-                "granules: largest diameter, mm (must be < 0.8 x bore radius)",
-                2e3 * r_max,
-                "(0, 0.8 x bore radius)",
+                "granules.mean_radius_mm (the largest granule's diameter must stay below 0.8 x \
+                 the bore radius)",
+                self.granules.mean_radius_mm,
+                format!(
+                    "(0, {limit_mm:.4}) mm for this bore and size distribution (largest \
+                     diameter < {:.3} mm)",
+                    0.8e3 * bore_r
+                ),
+            ));
+        }
+        // The lower punch pushing the tablet out must not pass through a granule in a step.
+        let r_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
+        let max_ejection = 1e3 * 0.1 * r_min / self.numerics.dt_s;
+        if self.phases.ejection && self.phases.ejection_speed_mm_per_s > max_ejection {
+            return Err(out_of_range(
+                "phases.ejection_speed_mm_per_s (the lower punch may travel a tenth of the \
+                 smallest granule radius per step)",
+                self.phases.ejection_speed_mm_per_s,
+                format!("(0, {max_ejection:.1}] mm/s at this dt and granule size"),
             ));
         }
         let ball_volume: f64 = radii.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
+        let per_granule = ball_volume / radii.len().max(1) as f64;
+        let bore_area = PI * bore_r * bore_r;
         // A bed shallower than four granule diameters (at a settled ball fraction of 0.6) is
         // a few layers carried by single force chains, not a powder compact.
-        let bed_mm = 1e3 * ball_volume / 0.6 / (PI * bore_r * bore_r);
+        let bed_mm = 1e3 * ball_volume / 0.6 / bore_area;
         let min_mm = 8.0 * self.granules.mean_radius_mm;
         if bed_mm < min_mm {
+            let min_count = (min_mm * 1e-3 * 0.6 * bore_area / per_granule).ceil();
             return Err(out_of_range(
-                "granules.count (the settled bed's depth, mm: add granules or narrow the bore)",
-                bed_mm,
-                "[4 granule diameters, inf)",
+                format!(
+                    "granules.count (the settled bed would be {bed_mm:.2} mm deep, under 4 granule \
+                     diameters: add granules or narrow the bore)"
+                ),
+                self.granules.count as f64,
+                format!("[{min_count}, inf) for this bore and granule size"),
             ));
         }
-        let column_mm = 1e3 * ball_volume / 0.3 / (PI * bore_r * bore_r);
+        let column_mm = 1e3 * ball_volume / 0.3 / bore_area;
         if column_mm > self.die.height_mm {
             return Err(out_of_range(
-                "die.height_mm (the granules' loose column is taller, mm)",
-                column_mm,
-                "[column height, inf)",
+                format!(
+                    "die.height_mm (the granules' loose column needs {column_mm:.1} mm: raise the \
+                     die or use fewer granules)"
+                ),
+                self.die.height_mm,
+                format!("[{column_mm:.1}, inf) mm for these granules"),
             ));
         }
         Ok(())
@@ -648,6 +693,21 @@ pub struct PressOutcome {
     pub force_scale: f64,
 }
 
+/// The die wall touches granules, never the punches: a dynamic (force-loaded) punch would
+/// otherwise catch on the wall's staves (its cylinder, 0.5% narrower than the bore, was
+/// measured held by one).
+const WALL_GROUPS: InteractionGroups = InteractionGroups::new(
+    Group::GROUP_1,
+    Group::ALL.difference(Group::GROUP_2),
+    InteractionTestMode::And,
+);
+/// The punches' groups (see [`WALL_GROUPS`]).
+const PUNCH_GROUPS: InteractionGroups = InteractionGroups::new(
+    Group::GROUP_2,
+    Group::ALL.difference(Group::GROUP_1),
+    InteractionTestMode::And,
+);
+
 impl Press {
     /// Builds the die, fills it and returns the press ready to settle.
     pub fn new(config: PressConfig) -> Result<Press, PowderError> {
@@ -711,7 +771,8 @@ impl Press {
                     half_width as f32,
                 )
                 .friction(wall_mu)
-                .friction_combine_rule(wall_rule),
+                .friction_combine_rule(wall_rule)
+                .collision_groups(WALL_GROUPS),
             );
             staves.push((h, [c, s]));
         }
@@ -725,7 +786,8 @@ impl Press {
             )),
             ColliderBuilder::cylinder(punch_half, punch_r)
                 .friction(wall_mu)
-                .friction_combine_rule(wall_rule),
+                .friction_combine_rule(wall_rule)
+                .collision_groups(PUNCH_GROUPS),
         );
         let upper_start = height + 2.0 * thickness;
         let (upper_body, upper) = world.insert(
@@ -736,7 +798,8 @@ impl Press {
             )),
             ColliderBuilder::cylinder(punch_half, punch_r)
                 .friction(wall_mu)
-                .friction_combine_rule(wall_rule),
+                .friction_combine_rule(wall_rule)
+                .collision_groups(PUNCH_GROUPS),
         );
 
         // Random sequential placement without overlap in the bore, layer by layer upward.
@@ -1058,10 +1121,10 @@ impl Press {
                     // deceleration of the same length, tried, stops short of converged: the
                     // held force then depends on the approach).
                     let mut travel = 0.0f64;
-                    while self.upper_y - stop > 1e-6 * height {
+                    while self.upper_y - stop > c.stop_tolerance * height {
                         let remaining = self.upper_y - stop;
                         travel = (travel + v / ramp).min(v).min(remaining / ramp);
-                        self.upper_y -= travel.max(1e-6 * height);
+                        self.upper_y -= travel.max(c.stop_tolerance * height);
                         self.advance()?;
                         max_overlap = max_overlap.max(self.last_overlap.0);
                         self.record(Phase::Compression, false, false);
@@ -1087,8 +1150,18 @@ impl Press {
                 }
             }
             Loading::Force { ramp_s } => {
-                // A dynamic punch pushed by the ramped pressure.
-                self.make_upper_dynamic();
+                // A dynamic punch pushed by the ramped pressure, released onto the bed: the
+                // kinematic punch first comes down onto the highest granule top.
+                self.upper_y = self.bed_top();
+                self.set_punches();
+                let half = self.world.colliders[self.parts.upper]
+                    .shape()
+                    .as_cylinder()
+                    .map_or(0.0, |c| c.half_height);
+                let b = &mut self.world.bodies[self.parts.upper_body];
+                b.set_translation(Vector::new(0.0, self.upper_y as f32 + half, 0.0), true);
+                b.set_linvel(Vector::ZERO, true);
+                self.make_upper_dynamic(c.target_pressure_mpa, ramp_s);
                 let ramp_steps = (ramp_s / dt).ceil() as usize;
                 for k in 0..ramp_steps {
                     let p = c.target_pressure_mpa * ((k + 1) as f64 / ramp_steps as f64);
@@ -1186,7 +1259,9 @@ impl Press {
                     .zip(self.powder.granules())
                     .map(|(&c, g)| self.world.colliders[c].translation().y as f64 - g.radius)
                     .fold(f64::INFINITY, f64::min);
-                if lowest > top || guard > max_steps {
+                // Done when the tablet is out; a punch face past the die top with granules
+                // still below it has lost them (counted in `granules_in_die`).
+                if lowest > top || self.lower_y > top || guard > max_steps {
                     break;
                 }
                 guard += 1;
@@ -1245,15 +1320,24 @@ impl Press {
         self.world.bodies[self.parts.upper_body].translation().y as f64 - half
     }
 
-    fn make_upper_dynamic(&mut self) {
-        let m = 20.0 * self.powder.totals().mass;
+    /// The upper punch made dynamic for force loading: its mass that of the granules, and a
+    /// drag (linear damping) that holds it to a terminal speed of two bed heights per ramp
+    /// under the target force, so it presses the bed quasi-statically instead of striking
+    /// it (the forces are scaled by `s`, the punch's inertia is not). The drag vanishes at
+    /// rest, so a held punch carries exactly the applied force.
+    fn make_upper_dynamic(&mut self, target_pressure_mpa: f64, ramp_s: f64) {
+        let m = self.powder.totals().mass;
+        let f = target_pressure_mpa * 1e6 * self.bore_area * self.scale;
+        let height = (self.upper_y - self.lower_y).max(1e-9);
+        let terminal = 2.0 * height / ramp_s.max(self.config.numerics.dt_s);
+        let damping = f / (m * terminal);
         let b = &mut self.world.bodies[self.parts.upper_body];
         b.set_body_type(RigidBodyType::Dynamic, true);
         b.set_gravity_scale(0.0, true);
         b.set_enabled_rotations(false, false, false, true);
         b.set_enabled_translations(false, true, false, true);
         b.set_additional_mass(m as f32, true);
-        b.set_linear_damping(0.0);
+        b.set_linear_damping(damping as f32);
     }
 
     fn make_upper_kinematic(&mut self) {

@@ -199,10 +199,7 @@ fn a_settings_string_is_validated() {
     let e = Settings::from_ron_str("(alpha_relaxation_time: -1.0)").unwrap_err();
     assert!(matches!(
         e,
-        PowderError::OutOfRange {
-            field: "settings.alpha_relaxation_time",
-            ..
-        }
+        PowderError::OutOfRange { ref field, .. } if field == "settings.alpha_relaxation_time"
     ));
 }
 

@@ -322,10 +322,6 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
 }
 
 #[test]
-#[ignore = "unclear error in press.rs (PressConfig::validate, the fit checks): `die.height_mm \
-            (...) = 98.3` gives the loose column's height as the die height's value (the die is \
-            16 mm), `granules.count (...) = 0.73` gives the bed depth in mm as the count (300), \
-            and `allowed (0, 0.8 x bore radius)` gives no number for the largest diameter"]
 fn a_scene_that_does_not_fit_reports_the_fields_own_value_and_the_limit() {
     let base = || PressConfig::from_ron_file(root().join("assets/punch_press.ron")).unwrap();
     let out_of_range = |c: PressConfig| match c.validate().unwrap_err() {

@@ -24,7 +24,7 @@ mod common;
 
 use rapier_powder::law::closed_form;
 use rapier_powder::press::{Loading, Phase, Press, PressConfig, SizeDistribution};
-use rapier_powder::{GranuleState, Hardening, LawParams, Material, Settings};
+use rapier_powder::{GranuleState, Hardening, LawParams, Material, PowderError, Settings};
 use support::{assert_refused, converged, run_checked, run_with, small};
 
 /// The checked press run and the small scene the tests share.
@@ -609,17 +609,13 @@ fn large_time_step() {
 
     let mut c = small();
     c.numerics.dt_s = 0.0;
-    assert_refused(c, "numerics.dt_s", 0.0, "(0, inf)");
+    assert_refused(c, "numerics.dt_s", 0.0, "[1e-7, 1e-3] s");
     let mut c = small();
     c.numerics.fill_dt_s = f64::INFINITY;
-    assert_refused(c, "numerics.fill_dt_s", f64::INFINITY, "(0, inf)");
+    assert_refused(c, "numerics.fill_dt_s", f64::INFINITY, "[1e-7, 1e-3] s");
 }
 
 #[test]
-#[ignore = "bug in press.rs (PressConfig::validate): numerics.dt_s and fill_dt_s have no upper \
-            bound; at dt_s = 1e-2 s (one step spans 80 periods of the 8 kHz contacts) a granule \
-            drops below the lower punch at compression step 705, at fill_dt_s = 1e-2 s 126 of \
-            150 leave the die while filling (fill density 1.16), and both runs return Ok"]
 fn time_step_too_large_for_the_contacts_is_refused() {
     for (dt, fill_dt) in [(1e-2, 2e-4), (1e-4, 1e-2)] {
         let mut c = small();
@@ -635,10 +631,6 @@ fn time_step_too_large_for_the_contacts_is_refused() {
 }
 
 #[test]
-#[ignore = "bug in press.rs (PressConfig::validate): numerics.dt_s = 1e-50 passes validation \
-            but is 0 as the f32 dt Rapier steps with; the coupling then skips the law (it runs \
-            for dt > 0 only), the punch creeps by its 1e-6-of-the-height floor per step, and \
-            the stroke only ends at the 200,000-step guard"]
 fn time_step_below_f32_range_is_refused() {
     let mut c = small();
     c.numerics.dt_s = 1e-50;
@@ -723,18 +715,28 @@ fn very_fast_punch() {
 }
 
 #[test]
-#[ignore = "bug in press.rs (Press::run, ejection loop): at 1000 mm/s (0.1 mm per step) the \
-            lower punch passes through the tablet, the granules stay behind and fall out of \
-            the open bore, and the loop ends only at the 200,000-step guard (202,989 steps, \
-            lower punch 20 m up, compact height -17.7 m) with Ok and an ejection force of \
-            9.1 kN"]
-fn fast_ejection_pushes_the_tablet_out() {
+fn fast_ejection_is_refused_or_pushes_the_tablet_out() {
+    // 1000 mm/s is 0.1 mm per step, past a tenth of the smallest granule radius: the lower
+    // punch would pass through the tablet. Refused before the run, naming the field and
+    // the largest speed this dt and granule size allow.
     let mut c = small();
     c.phases.ejection = true;
     c.phases.ejection_speed_mm_per_s = 1000.0;
-    // Pushing the lower punch through the die and a tablet height takes about 120 steps at
-    // 0.1 mm per step; give it ten times that.
-    let budget = 10 * ((c.die.height_mm + 2.0) / (1000.0 * c.numerics.dt_s)) as usize;
+    let e = Press::new(c.clone()).err().expect("1000 mm/s is refused");
+    let PowderError::OutOfRange { field, allowed, .. } = &e else {
+        panic!("{e:?}")
+    };
+    assert!(field.starts_with("phases.ejection_speed_mm_per_s"), "{e}");
+    let largest: f64 = allowed
+        .trim_start_matches("(0, ")
+        .split(']')
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no speed in `{allowed}`"));
+    // The largest accepted speed pushes the tablet out: through the die and a tablet
+    // height, with ten times the steps that needs.
+    c.phases.ejection_speed_mm_per_s = largest;
+    let budget = 10 * ((c.die.height_mm + 2.0) / (largest * c.numerics.dt_s)) as usize;
     let mut press = Press::new(c).unwrap();
     let mut ejection_steps = 0usize;
     let outcome = press
@@ -750,6 +752,9 @@ fn fast_ejection_pushes_the_tablet_out() {
         })
         .unwrap();
     assert!(outcome.ejection_force_n.unwrap().is_finite());
+    let last = press.rows().last().unwrap();
+    assert_eq!(last.phase, Phase::Ejection);
+    assert_eq!(last.granules_in_die, 0, "the tablet is out: {last:?}");
 }
 
 // ---------------------------------------------------------------------------------------
@@ -789,11 +794,6 @@ fn pressures_far_above_anything_physical() {
 }
 
 #[test]
-#[ignore = "bug in press.rs (Press::run, Loading::Force): the dynamic upper punch is released \
-            at its parking height above the die (the kinematic punch was never moved down to \
-            the bed top before make_upper_dynamic), so it never reaches the bed: at 30 MPa it \
-            creeps 0.03 mm in the ramp, at 1e5 MPa it comes to rest on the die wall's top; \
-            punch pressure 0 and the compact looser than filled, with Ok"]
 fn force_loading_reaches_the_bed() {
     for target in [30.0, 1e5] {
         let mut c = small();

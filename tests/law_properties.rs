@@ -193,7 +193,7 @@ proptest! {
 
         let r = g.update(good_p, bad_dt, &material, &settings);
         prop_assert!(
-            matches!(r, Err(PowderError::OutOfRange { field: "dt", .. })),
+            matches!(&r, Err(PowderError::OutOfRange { field, .. }) if field == "dt"),
             "dt {bad_dt}: {r:?}"
         );
         prop_assert_eq!(g, before);
@@ -239,11 +239,8 @@ fn invalid_material_is_an_error_and_changes_nothing() {
     };
     let e = g.update(0.008, 1e-3, &bad, &s).unwrap_err();
     assert!(matches!(
-        e,
-        PowderError::OutOfRange {
-            field: "material.compressibility",
-            ..
-        }
+        &e,
+        PowderError::OutOfRange { field, .. } if field == "material.compressibility"
     ));
     assert_eq!(g, before);
 }

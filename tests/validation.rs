@@ -265,12 +265,9 @@ fn times_must_be_non_negative() {
     .validate()
     .unwrap_err();
     assert!(matches!(
-        e,
-        PowderError::OutOfRange {
-            field: "settings.alpha_relaxation_time",
-            value: -0.5,
-            allowed: "[0, inf)"
-        }
+        &e,
+        PowderError::OutOfRange { field, value: -0.5, allowed }
+            if field == "settings.alpha_relaxation_time" && allowed == "[0, inf)"
     ));
     assert_eq!(
         e.to_string(),
@@ -283,12 +280,9 @@ fn times_must_be_non_negative() {
     };
     let e = bad.validate().unwrap_err();
     assert!(matches!(
-        e,
-        PowderError::OutOfRange {
-            field: "settings.pressure_avg_time",
-            value: -0.01,
-            allowed: "[0, inf)"
-        }
+        &e,
+        PowderError::OutOfRange { field, value: -0.01, allowed }
+            if field == "settings.pressure_avg_time" && allowed == "[0, inf)"
     ));
     assert_eq!(
         e.to_string(),
