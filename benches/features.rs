@@ -24,9 +24,8 @@
 //! contacts instead: springs of 0.9-1.5e5 N/m in all (twelve 1e4 N/m springs, as the 400 Hz
 //! contacts of the plugin's scene give) pressed along the same path up to the approach at which
 //! a granule without hardening carries the same peak pressure in equilibrium, less what the
-//! granule's shrink has relieved (the jitter is on the force). `coupling.rs` keeps its return
-//! mapping private, so this block runs a copy of it ([`consistent_pressure`], which must
-//! follow `Granule::consistent_pressure`); the plugin blocks run the real one.
+//! granule's shrink has relieved (the jitter is on the force), through the plugin's own return
+//! mapping ([`ContactLoad::consistent_pressure`]).
 //!
 //! The plugin scene is `benches/plugin.rs`'s 1,000-granule bed (`compaction_world(5e-4,
 //! 400.0, 0.0, 0.02)`, kinematic punch at 0.002 radius per step, serial): each variant builds
@@ -45,7 +44,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, SamplingMode, criterion_group, criterion_main};
-use rapier_powder::coupling::effective_radius;
+use rapier_powder::coupling::{ContactLoad, effective_radius};
 use rapier_powder::rapier::prelude::*;
 use rapier_powder::scene::{BoxBed, BoxBedHandles, compaction_world};
 use rapier_powder::{
@@ -195,79 +194,6 @@ enum Drive {
     ReturnMapping,
 }
 
-/// A contact situation (a copy of `coupling.rs`'s private `Granule`).
-struct Contact {
-    force: f64,
-    stiffness: f64,
-    radius: f64,
-    modulus: f64,
-    beta: f64,
-}
-
-impl Contact {
-    fn pressure_at(&self, r: f64) -> f64 {
-        let f = (self.force - self.stiffness * (self.radius - r)).max(0.0);
-        f / (4.0 * std::f64::consts::PI * r * r * self.modulus)
-    }
-}
-
-/// A copy of `Granule::consistent_pressure` in `src/coupling.rs` (the return mapping: false
-/// position, Illinois, from the linearised root), which is private to the plugin.
-fn consistent_pressure(g: &Contact, state: &GranuleState, dt: f64, params: &LawParams) -> f64 {
-    let p0 = g.pressure_at(g.radius);
-    if g.stiffness <= 0.0 {
-        return p0;
-    }
-    let target = state.alpha_target();
-    let increment = |p: f64| -> f64 {
-        let mut trial = *state;
-        match trial.step(p, dt, params) {
-            Ok(()) => trial.alpha_target() - target,
-            Err(_) => 0.0,
-        }
-    };
-    let radius_after = |da: f64| g.radius * (target / (target + da)).powf(g.beta);
-    let explicit = increment(p0);
-    if explicit == 0.0 {
-        return p0;
-    }
-    let h = |da: f64| increment(g.pressure_at(radius_after(da))) - da;
-    let omega = params.omega(target);
-    let slope = params.compressibility(omega)
-        * if explicit < 0.0 {
-            params.dilatability()
-        } else {
-            1.0
-        };
-    let ratio =
-        slope * g.stiffness * g.beta / (4.0 * std::f64::consts::PI * g.radius * target * g.modulus);
-    let guess = explicit / (1.0 + ratio.max(0.0));
-    let f_guess = h(guess);
-    let ((mut a, mut fa), (mut b, mut fb)) = if f_guess * explicit > 0.0 {
-        ((guess, f_guess), (explicit, h(explicit)))
-    } else {
-        ((0.0f64, explicit), (guess, f_guess))
-    };
-    if fb * fa > 0.0 {
-        return g.pressure_at(radius_after(b));
-    }
-    let tol = 1e-9 * explicit.abs();
-    for _ in 0..60 {
-        if fb == 0.0 || (b - a).abs() <= tol {
-            break;
-        }
-        let c = b - fb * (b - a) / (fb - fa);
-        let fc = h(c);
-        if fc * fb < 0.0 {
-            (a, fa) = (b, fb);
-        } else {
-            fa *= 0.5;
-        }
-        (b, fb) = (c, fc);
-    }
-    g.pressure_at(radius_after(b))
-}
-
 /// Granules along the load-hold-unload path.
 struct LawBed {
     material: Material,
@@ -358,7 +284,7 @@ impl LawBed {
                         // shrink has relieved; the jitter on the force.
                         let k = self.stiffness[i];
                         let overlap = along * self.approach[i] - (self.r0 - *radius);
-                        let contact = Contact {
+                        let contact = ContactLoad {
                             force: (k * overlap).max(0.0) * jitter,
                             stiffness: k,
                             radius: *radius,
@@ -368,7 +294,7 @@ impl LawBed {
                         if drive == Drive::Explicit {
                             contact.pressure_at(*radius)
                         } else {
-                            consistent_pressure(&contact, state, DT, params)
+                            contact.consistent_pressure(state, DT, params)
                         }
                     }
                 };

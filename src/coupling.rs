@@ -605,7 +605,7 @@ impl PowderPipeline {
         let return_mapping = self.config.return_mapping;
         let work = |(i, (state, p_this)): (usize, (&mut GranuleState, &mut f64))| {
             let entry = &materials[material_of[i] as usize];
-            let granule = Granule {
+            let granule = ContactLoad {
                 force: force[i],
                 stiffness: stiffness[i],
                 radius: radius[i],
@@ -821,25 +821,36 @@ fn scaled_shape(base: &SharedShape, factor: f32) -> Option<SharedShape> {
     None
 }
 
-/// One granule's contact situation, for the coupled update.
-struct Granule {
-    force: f64,
-    stiffness: f64,
-    radius: f64,
-    modulus: f64,
-    beta: f64,
+/// One granule's contact situation, as the coupled update sees it: what
+/// [`PowderPipeline::update`] solves per granule, public so that a benchmark or a user's own
+/// loop can run the same return mapping on granules of its own.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactLoad {
+    /// The normal-force sum of the granule's contacts, N.
+    pub force: f64,
+    /// The relief stiffness `K`: how much force the granule's own shrink `dr` gives up
+    /// (`K dr`), N/m.
+    pub stiffness: f64,
+    /// The collider's radius, m.
+    pub radius: f64,
+    /// The numerical modulus `s Y`, Pa.
+    pub modulus: f64,
+    /// The radius mapping's exponent `beta` (`r = r0 (alpha_min / alpha)^beta`).
+    pub beta: f64,
 }
 
-impl Granule {
+impl ContactLoad {
     /// The pressure the contacts carry with the collider at radius `r`:
     /// `max(0, F - K (radius - r)) / (4 pi r^2 s Y)`.
-    fn pressure_at(&self, r: f64) -> f64 {
+    pub fn pressure_at(&self, r: f64) -> f64 {
         let f = (self.force - self.stiffness * (self.radius - r)).max(0.0);
         f / (4.0 * std::f64::consts::PI * r * r * self.modulus)
     }
 
-    /// The pressure consistent with the law: `p(da)` at the root of `L(p(da)) = da`.
-    fn consistent_pressure(&self, state: &GranuleState, dt: f64, params: &LawParams) -> f64 {
+    /// The pressure consistent with the law: `p(da)` at the root of `L(p(da)) = da` (the
+    /// return mapping; see the module docs). `state` is not changed: feed the result to
+    /// [`GranuleState::step`].
+    pub fn consistent_pressure(&self, state: &GranuleState, dt: f64, params: &LawParams) -> f64 {
         let p0 = self.pressure_at(self.radius);
         if self.stiffness <= 0.0 {
             return p0;
