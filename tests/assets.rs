@@ -267,3 +267,39 @@ fn every_bad_fixture_fails_with_its_error() {
         }
     }
 }
+
+#[test]
+fn every_preset_loads_validates_and_orders_travel_per_step() {
+    use rapier_powder::press::{Loading, PressConfig};
+    let load = |name: &str| {
+        let path = root().join(format!("assets/presets/{name}.ron"));
+        let c = PressConfig::from_ron_file(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        c.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+        c
+    };
+    let names: Vec<String> = ron_files(&root().join("assets/presets"))
+        .iter()
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["accurate", "balanced", "fast"]);
+    let default = PressConfig::from_ron_file(root().join("assets/punch_press.ron")).unwrap();
+    // "balanced" is the default scene as it is.
+    assert_eq!(load("balanced"), default);
+    // The presets differ from it only in the punch travel per step (speed, deceleration and
+    // hold steps) and, for "accurate", the resize tolerance.
+    let travel = |c: &PressConfig| match c.compression.loading {
+        Loading::Displacement { speed_mm_per_s } => speed_mm_per_s * c.numerics.dt_s,
+        Loading::Force { .. } => panic!("the presets are displacement-driven"),
+    };
+    let (fast, accurate) = (load("fast"), load("accurate"));
+    assert!(travel(&fast) > travel(&default) && travel(&default) > travel(&accurate));
+    for c in [&fast, &accurate] {
+        let mut same = c.clone();
+        same.compression.loading = default.compression.loading;
+        same.compression.decel_steps = default.compression.decel_steps;
+        same.compression.hold_steps = default.compression.hold_steps;
+        same.coupling.resize_tolerance = default.coupling.resize_tolerance;
+        assert_eq!(same, default);
+    }
+    assert_eq!(accurate.coupling.resize_tolerance, 0.0);
+}
