@@ -1,0 +1,959 @@
+//! The trade, measured: what each numerical knob of the punch press costs in wall time and
+//! buys in accuracy.
+//!
+//! ```sh
+//! cargo run --release --example tradeoff
+//! cargo run --release --example tradeoff -- --quick --repeats 1
+//! cargo run --release --example tradeoff -- --only default,travel_half,dt_half --repeats 1
+//! ```
+//!
+//! # What it measures
+//!
+//! The punch press runs on a small scene, once per *variant*: the scene with one knob changed
+//! (a named closure that edits the [`PressConfig`]). Every run is compared with the
+//! `reference` run on the compaction curve read from its converged points (the punch at rest
+//! after each stop-and-go hold, `converged = true` in the press's rows), and timed.
+//!
+//! The scene is `--config` (default `assets/punch_press.ron`) overridden to 300 granules,
+//! a 5 mm bore and a 12 mm die, compressed to 250 MPa or a relative density of 0.93 (whichever
+//! comes first), with a 200-step dwell and neither unloading nor ejection. `--quick` uses a
+//! cheaper scene for a fast check of the pipeline: 150 granules, 3.5 mm bore, 10 mm die,
+//! target 120 MPa (at 60 MPa it ends near D = 0.57, below every density the pressures are
+//! compared at; at 120 MPa its errors at D = 0.8 and its densities at 100 MPa may still be
+//! blank).
+//!
+//! # The reference
+//!
+//! `reference` is the finest setting: the punch travel per step divided by 4 (speed / 4, with
+//! the deceleration and hold steps x 4, so the stops and holds last as long in time) and
+//! `coupling.resize_tolerance` 0 (every collider follows its radius at every step).
+//! `reference_half` halves its travel per step again; its combined error is how far the
+//! reference itself is from converged in travel per step (the issue asks for under 1%).
+//!
+//! # Variants
+//!
+//! | variant | change from the scene |
+//! |---|---|
+//! | `reference`, `reference_half` | above |
+//! | `default` | none |
+//! | `travel_x2`, `travel_half` | speed x 2 / x 0.5, deceleration and hold steps / 2 / x 2 |
+//! | `dt_half` | `numerics.dt_s` / 2, deceleration, hold and dwell steps x 2, same speed (so the travel per step halves too) |
+//! | `substeps_2`, `substeps_8` | `numerics.substeps` 2 / 8 |
+//! | `stiffness_x2`, `stiffness_half` | `numerics.contact_frequency_hz` x / / sqrt 2 (contact stiffness x 2 / / 2) at the `default` run's force scale |
+//! | `granules_150`, `granules_600` | fewer / more granules of the same sizes in the same die (the die raised if the loose column needs it; a count the die refuses is replaced by the nearest one it accepts, and the row named after it) |
+//! | `pressure_avg_1ms`, `relaxation_1ms` | `settings.pressure_avg_time` / `settings.alpha_relaxation_time` 1e-3 s |
+//! | `resize_tol_0`, `resize_tol_1e-3` | `coupling.resize_tolerance` 0 / 1e-3 |
+//! | `serial`, `rayon` | `coupling.parallel_threshold` `usize::MAX` / 0: the law on one thread or on rayon's pool |
+//!
+//! Rapier runs in `f32` in this crate (`rapier3d`, not `rapier3d-f64`): an f32-against-f64
+//! variant is not available yet, and the run prints a note saying so.
+//!
+//! # Columns
+//!
+//! `table.csv` (every figure, blank where not defined) and `table.md` (printed at the end):
+//!
+//! | column | definition |
+//! |---|---|
+//! | wall time | median over `--repeats` runs of building the press and running it, s (the physics is deterministic, so every other column comes from the first run) |
+//! | steps | Rapier steps of the run, fill and settle included |
+//! | P@D0.8 | punch pressure at relative density 0.8, MPa, interpolated linearly between the converged points |
+//! | ΔP@D | `100 (P(D) / P_ref(D) - 1)` at D = 0.6, 0.7, 0.8, %: blank when the converged points of either run do not span D |
+//! | ΔD@P | `D(P) - D_ref(P)` at P = 25, 50, 100 MPa (absolute), `D(P)` interpolated on the converged points at the first crossing of P (on a bed this small the converged pressure is not monotone in D: force chains give way) |
+//! | Py, ΔPy | Heckel yield pressure of the converged points ([`heckel_fit_auto`]), MPa, and `100 (Py / Py_ref - 1)`, %; blank when no window fits (`table.csv` adds `heckel_py_to_target_mpa`, the same fit on the points at or below the target pressure) |
+//! | max overlap | `PressOutcome::max_overlap`: the largest contact overlap over compression and dwell, moving punch included, % of the radius |
+//! | residual | upper punch force at the end of the dwell over that at its start (the converged point the compression ended on, taken the step before the dwell's first), % |
+//! | combined | `max |ΔP|` over the three densities, % (blank when none is defined) |
+//!
+//! `table.md` ends with the variants' exact settings and notes: what could not be run, and
+//! what the figures call for (converged points far above the target, Heckel fits that found
+//! no window, overlaps past 5%). `curves.csv` holds every run's converged points (pressure,
+//! density, forces, alpha, overlaps, granules in the die); `error_vs_time.png` plots the
+//! combined error against the median wall time, one series per variant, and `curves.png` the
+//! converged curves of the travel-per-step, time-step and resize-tolerance variants (points
+//! above twice the target pressure left out of the figure, not of the CSV).
+//!
+//! On the 2-core development machine the full study takes about 5 minutes per repeat (15 with
+//! the default `--repeats 3`), `--quick --repeats 1` under 3.
+//!
+//! Results go to a scratch folder next to `--out` (default `out/tradeoff/`) that replaces
+//! `--out` only when everything succeeded. Presses run one at a time. Exit status 2 with one
+//! error line on bad input (scene file, `--only` name, `--repeats 0`).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+use rapier_powder::press::{Loading, Phase, Press, PressConfig, PressOutcome, PressRow};
+use rapier_powder::report::fits::{HeckelFit, heckel_fit_auto};
+use rapier_powder::report::{LinePlot, Mark, write_csv};
+use serde::Serialize;
+
+/// Run the punch press across its numerical knobs and compare every run with a reference.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Args {
+    /// The scene (RON) the small scene is derived from.
+    #[arg(long, default_value = "assets/punch_press.ron")]
+    config: PathBuf,
+    /// Output folder.
+    #[arg(long, default_value = "out/tradeoff")]
+    out: PathBuf,
+    /// Runs of each variant; the wall time column is their median.
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Run only these variants (comma-separated names; the reference always runs).
+    #[arg(long, value_delimiter = ',')]
+    only: Option<Vec<String>>,
+    /// A cheaper scene for a fast check: 150 granules, 3.5 mm bore, 10 mm die, 120 MPa.
+    #[arg(long)]
+    quick: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Relative densities at which the punch pressures are compared.
+const DENSITIES: [f64; 3] = [0.6, 0.7, 0.8];
+/// Punch pressures at which the relative densities are compared, MPa.
+const PRESSURES: [f64; 3] = [25.0, 50.0, 100.0];
+
+/// One knob setting: a name, what it changes, and the edit.
+struct Variant {
+    /// The name `--only` takes.
+    key: &'static str,
+    /// The name in the table (the key, or the granule count actually run).
+    name: String,
+    change: String,
+    /// What the table's notes should say about it.
+    note: Option<String>,
+    apply: Box<dyn Fn(&mut PressConfig)>,
+}
+
+impl Variant {
+    fn new(
+        key: &'static str,
+        change: String,
+        apply: impl Fn(&mut PressConfig) + 'static,
+    ) -> Variant {
+        Variant {
+            key,
+            name: key.into(),
+            change,
+            note: None,
+            apply: Box::new(apply),
+        }
+    }
+}
+
+/// What one variant measured (its first run) and its wall times.
+struct Measured {
+    name: String,
+    change: String,
+    outcome: PressOutcome,
+    rows: Vec<PressRow>,
+    wall_s: Vec<f64>,
+}
+
+/// A row of `table.csv`. `None` is a blank cell.
+#[derive(Serialize)]
+struct TableRow {
+    variant: String,
+    change: String,
+    wall_time_median_s: f64,
+    wall_time_min_s: f64,
+    wall_time_max_s: f64,
+    repeats: usize,
+    steps: usize,
+    #[serde(rename = "p_at_d0.6_mpa")]
+    p_at_d06: Option<f64>,
+    #[serde(rename = "p_at_d0.7_mpa")]
+    p_at_d07: Option<f64>,
+    #[serde(rename = "p_at_d0.8_mpa")]
+    p_at_d08: Option<f64>,
+    #[serde(rename = "p_err_at_d0.6_pct")]
+    p_err_d06: Option<f64>,
+    #[serde(rename = "p_err_at_d0.7_pct")]
+    p_err_d07: Option<f64>,
+    #[serde(rename = "p_err_at_d0.8_pct")]
+    p_err_d08: Option<f64>,
+    d_at_25_mpa: Option<f64>,
+    d_at_50_mpa: Option<f64>,
+    d_at_100_mpa: Option<f64>,
+    d_err_at_25_mpa: Option<f64>,
+    d_err_at_50_mpa: Option<f64>,
+    d_err_at_100_mpa: Option<f64>,
+    heckel_py_mpa: Option<f64>,
+    heckel_r_squared: Option<f64>,
+    heckel_range_lo_mpa: Option<f64>,
+    heckel_range_hi_mpa: Option<f64>,
+    heckel_py_err_pct: Option<f64>,
+    /// The same fit on the converged points at or below the target pressure only.
+    heckel_py_to_target_mpa: Option<f64>,
+    heckel_py_to_target_err_pct: Option<f64>,
+    max_overlap_pct: f64,
+    residual_force_after_dwell_pct: Option<f64>,
+    combined_err_pct: Option<f64>,
+    max_punch_pressure_mpa: f64,
+    final_relative_density: f64,
+    force_scale: f64,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tradeoff: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// The small scene the study runs on.
+fn scene(args: &Args) -> Result<PressConfig, Box<dyn std::error::Error>> {
+    let mut c = PressConfig::from_ron_file(&args.config)?;
+    if args.quick {
+        c.granules.count = 150;
+        c.die.bore_diameter_mm = 3.5;
+        c.die.height_mm = 10.0;
+        c.compression.target_pressure_mpa = 120.0;
+    } else {
+        c.granules.count = 300;
+        c.die.bore_diameter_mm = 5.0;
+        c.die.height_mm = 12.0;
+        c.compression.target_pressure_mpa = 250.0;
+    }
+    c.compression.target_relative_density = 0.93;
+    c.phases.dwell = true;
+    c.phases.dwell_steps = 200;
+    c.phases.unloading = false;
+    c.phases.ejection = false;
+    if !matches!(c.compression.loading, Loading::Displacement { .. }) {
+        return Err(format!(
+            "{}: the study needs displacement loading (compression.loading: displacement(...))",
+            args.config.display()
+        )
+        .into());
+    }
+    c.validate()?;
+    Ok(c)
+}
+
+/// Multiplies the punch travel per step by `k`: speed x k, deceleration and hold steps / k
+/// (so every stop and hold lasts as long in time).
+fn scale_travel(c: &mut PressConfig, k: f64) {
+    if let Loading::Displacement { speed_mm_per_s } = &mut c.compression.loading {
+        *speed_mm_per_s *= k;
+    }
+    c.compression.decel_steps = ((c.compression.decel_steps as f64 / k).round() as usize).max(1);
+    c.compression.hold_steps = ((c.compression.hold_steps as f64 / k).round() as usize).max(1);
+}
+
+/// Sets the granule count, raising the die when the loose column needs it.
+fn set_count(c: &mut PressConfig, n: usize) {
+    c.granules.count = n;
+    let volume: f64 = c
+        .radii_m()
+        .iter()
+        .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .sum();
+    let bore_r = 0.5e-3 * c.die.bore_diameter_mm;
+    // The press's own rule: the loose column (solid fraction 0.3 of balls) must fit.
+    let column_mm = 1e3 * volume / 0.3 / (std::f64::consts::PI * bore_r * bore_r);
+    if column_mm > c.die.height_mm {
+        c.die.height_mm = (1.05 * column_mm * 2.0).ceil() / 2.0;
+    }
+}
+
+fn speed_of(c: &PressConfig) -> f64 {
+    match c.compression.loading {
+        Loading::Displacement { speed_mm_per_s } => speed_mm_per_s,
+        Loading::Force { .. } => f64::NAN,
+    }
+}
+
+/// The variants, in run order.
+fn variants(base: &PressConfig) -> Vec<Variant> {
+    let v = speed_of(base);
+    let (decel, hold) = (base.compression.decel_steps, base.compression.hold_steps);
+    let travel = |k: f64| {
+        format!(
+            "speed {} mm/s, decel {} and hold {} steps (travel per step x {k})",
+            v * k,
+            ((decel as f64 / k).round() as usize).max(1),
+            ((hold as f64 / k).round() as usize).max(1)
+        )
+    };
+    // The default run's force scale: the press picks it from the overlap bound when the
+    // scene says 0, exactly as `Press::new` does.
+    let scale = if base.coupling.force_scale == 0.0 {
+        base.auto_force_scale()
+    } else {
+        base.coupling.force_scale
+    };
+    let f = base.numerics.contact_frequency_hz;
+    let sqrt2 = 2f64.sqrt();
+
+    let mut list = vec![
+        Variant::new(
+            "reference",
+            format!("{}, resize_tolerance 0", travel(0.25)),
+            |c| {
+                scale_travel(c, 0.25);
+                c.coupling.resize_tolerance = 0.0;
+            },
+        ),
+        Variant::new(
+            "reference_half",
+            format!("{}, resize_tolerance 0", travel(0.125)),
+            |c| {
+                scale_travel(c, 0.125);
+                c.coupling.resize_tolerance = 0.0;
+            },
+        ),
+        Variant::new("default", "the scene as it is".into(), |_| {}),
+        Variant::new("travel_x2", travel(2.0), |c| scale_travel(c, 2.0)),
+        Variant::new("travel_half", travel(0.5), |c| scale_travel(c, 0.5)),
+        Variant::new(
+            "dt_half",
+            format!(
+                "dt {:e} s, decel {}, hold {}, dwell {} steps (travel per step / 2)",
+                0.5 * base.numerics.dt_s,
+                2 * decel,
+                2 * hold,
+                2 * base.phases.dwell_steps
+            ),
+            |c| {
+                c.numerics.dt_s *= 0.5;
+                c.compression.decel_steps *= 2;
+                c.compression.hold_steps *= 2;
+                c.phases.dwell_steps *= 2;
+            },
+        ),
+        Variant::new("substeps_2", "numerics.substeps 2".into(), |c| {
+            c.numerics.substeps = 2
+        }),
+        Variant::new("substeps_8", "numerics.substeps 8".into(), |c| {
+            c.numerics.substeps = 8
+        }),
+        Variant::new(
+            "stiffness_x2",
+            format!(
+                "contact frequency {:.0} Hz (k x 2), force_scale {scale:.4e}",
+                f * sqrt2
+            ),
+            move |c| {
+                c.numerics.contact_frequency_hz *= sqrt2;
+                c.coupling.force_scale = scale;
+            },
+        ),
+        Variant::new(
+            "stiffness_half",
+            format!(
+                "contact frequency {:.0} Hz (k / 2), force_scale {scale:.4e}",
+                f / sqrt2
+            ),
+            move |c| {
+                c.numerics.contact_frequency_hz /= sqrt2;
+                c.coupling.force_scale = scale;
+            },
+        ),
+    ];
+    for (key, n) in [("granules_150", 150usize), ("granules_600", 600)] {
+        let mut c = base.clone();
+        set_count(&mut c, n);
+        let (name, count, note) = match c.validate() {
+            Ok(()) => (key.to_string(), n, None),
+            Err(e) => {
+                // The nearest count the die accepts, searched toward the scene's own.
+                let step: isize = if n < base.granules.count { 1 } else { -1 };
+                let mut m = n as isize;
+                let accepted = loop {
+                    m += step;
+                    let mut t = base.clone();
+                    set_count(&mut t, m as usize);
+                    if t.validate().is_ok() || m as usize == base.granules.count {
+                        break m as usize;
+                    }
+                };
+                let note = format!(
+                    "{key}: refused by the scene's validation ({e}); run with {accepted} \
+                     granules instead, the nearest count the die accepts, as granules_{accepted}"
+                );
+                (format!("granules_{accepted}"), accepted, Some(note))
+            }
+        };
+        set_count(&mut c, count);
+        let raised = if c.die.height_mm > base.die.height_mm {
+            format!(", die raised to {} mm", c.die.height_mm)
+        } else {
+            String::new()
+        };
+        list.push(Variant {
+            key,
+            name,
+            change: format!("{count} granules{raised}"),
+            note,
+            apply: Box::new(move |c| set_count(c, count)),
+        });
+    }
+    list.extend([
+        Variant::new(
+            "pressure_avg_1ms",
+            "settings.pressure_avg_time 1e-3 s".into(),
+            |c| c.settings.pressure_avg_time = 1e-3,
+        ),
+        Variant::new(
+            "relaxation_1ms",
+            "settings.alpha_relaxation_time 1e-3 s".into(),
+            |c| c.settings.alpha_relaxation_time = 1e-3,
+        ),
+        Variant::new("resize_tol_0", "coupling.resize_tolerance 0".into(), |c| {
+            c.coupling.resize_tolerance = 0.0
+        }),
+        Variant::new(
+            "resize_tol_1e-3",
+            "coupling.resize_tolerance 1e-3".into(),
+            |c| c.coupling.resize_tolerance = 1e-3,
+        ),
+        Variant::new(
+            "serial",
+            "coupling.parallel_threshold usize::MAX (law on one thread)".into(),
+            |c| c.coupling.parallel_threshold = usize::MAX,
+        ),
+        Variant::new(
+            "rayon",
+            format!(
+                "coupling.parallel_threshold 0 (law on rayon's pool, {} threads)",
+                rayon::current_num_threads()
+            ),
+            |c| c.coupling.parallel_threshold = 0,
+        ),
+    ]);
+    list
+}
+
+fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+    if args.repeats == 0 {
+        return Err("--repeats must be at least 1".into());
+    }
+    let base = scene(args)?;
+    let mut notes = Vec::new();
+    let mut list = variants(&base);
+    if let Some(only) = &args.only {
+        let mut keep = vec![false; list.len()];
+        keep[0] = true; // the reference: every error column needs it
+        for name in only {
+            let name = name.trim();
+            let Some(i) = list.iter().position(|v| v.key == name || v.name == name) else {
+                let known: Vec<&str> = list.iter().map(|v| v.key).collect();
+                return Err(format!(
+                    "--only: unknown variant `{name}` (known: {})",
+                    known.join(", ")
+                )
+                .into());
+            };
+            keep[i] = true;
+        }
+        if !only.iter().any(|n| n.trim() == "reference") {
+            notes.push("the reference was added to --only: every error column needs it".into());
+        }
+        let mut k = keep.into_iter();
+        list.retain(|_| k.next().unwrap_or(false));
+    }
+    notes.extend(list.iter().filter_map(|v| v.note.clone()));
+    // Every variant's scene is checked before anything runs.
+    let configs: Vec<PressConfig> = list
+        .iter()
+        .map(|v| {
+            let mut c = base.clone();
+            (v.apply)(&mut c);
+            c.validate()
+                .map(|()| c)
+                .map_err(|e| format!("variant {}: {e}", v.name))
+        })
+        .collect::<Result<_, _>>()?;
+
+    let scratch = scratch_dir(&args.out);
+    let _ = std::fs::remove_dir_all(&scratch);
+    std::fs::create_dir_all(&scratch)?;
+    let result = measure_all(args, &list, &configs, &mut notes);
+    let measured = match result {
+        Ok(m) => m,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&scratch);
+            return Err(e);
+        }
+    };
+    let scale_of = |name: &str| {
+        measured
+            .iter()
+            .find(|m| m.name == name)
+            .map(|m| m.outcome.force_scale)
+    };
+    if let Some(s) = scale_of("default") {
+        for name in ["stiffness_x2", "stiffness_half"] {
+            if let Some(k) = scale_of(name) {
+                notes.push(format!(
+                    "{name}: force scale {k:.6e} against the default run's {s:.6e} ({})",
+                    if k == s { "equal" } else { "DIFFERENT" }
+                ));
+            }
+        }
+    }
+    notes.push(
+        "f32 vs f64 Rapier: not available in this crate yet (it builds on rapier3d, f32); \
+         no variant"
+            .into(),
+    );
+    notes.push(format!(
+        "serial vs rayon: coupling.parallel_threshold switches the law only (the gather and \
+         Rapier stay serial); the scene's {} granules are below the default threshold of \
+         2048, so `default` already runs serial",
+        base.granules.count
+    ));
+    if args.quick {
+        notes.push(
+            "--quick scene (150 granules, 3.5 mm bore, 10 mm die, 120 MPa): a pipeline check, \
+             not the study"
+                .into(),
+        );
+    }
+    let written = write_outputs(&scratch, &base, &measured, &notes, args);
+    let table = match written {
+        Ok(t) => t,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&scratch);
+            return Err(e);
+        }
+    };
+    let _ = std::fs::remove_dir_all(&args.out);
+    if let Some(parent) = args.out.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    std::fs::rename(&scratch, &args.out)?;
+    println!("{table}");
+    println!("results in {}", args.out.display());
+    Ok(())
+}
+
+/// Runs every variant `--repeats` times, one press at a time, in rounds (all variants, then
+/// all again), so a slow spell of the machine spreads over the variants instead of hitting
+/// one.
+fn measure_all(
+    args: &Args,
+    list: &[Variant],
+    configs: &[PressConfig],
+    notes: &mut Vec<String>,
+) -> Result<Vec<Measured>, Box<dyn std::error::Error>> {
+    let total = (list.len() * args.repeats) as u64;
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total)
+    };
+    bar.set_style(ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:30}] {pos}/{len} runs  {msg}",
+    )?);
+    let mut measured: Vec<Option<Measured>> = list.iter().map(|_| None).collect();
+    for round in 0..args.repeats {
+        for (i, (v, config)) in list.iter().zip(configs).enumerate() {
+            let label = format!("{} (run {}/{})", v.name, round + 1, args.repeats);
+            bar.set_message(label.clone());
+            let started = Instant::now();
+            let mut press = Press::new(config.clone()).map_err(|e| format!("{}: {e}", v.name))?;
+            let outcome = press
+                .run(|press, phase| {
+                    if press.steps().is_multiple_of(1000) {
+                        bar.set_message(format!("{label}: step {} {phase:?}", press.steps()));
+                    }
+                })
+                .map_err(|e| format!("{}: {e}", v.name))?;
+            let wall = started.elapsed().as_secs_f64();
+            match &mut measured[i] {
+                None => {
+                    measured[i] = Some(Measured {
+                        name: v.name.clone(),
+                        change: v.change.clone(),
+                        outcome,
+                        rows: press.rows().to_vec(),
+                        wall_s: vec![wall],
+                    });
+                }
+                Some(m) => {
+                    if m.outcome != outcome || m.rows.as_slice() != press.rows() {
+                        notes.push(format!(
+                            "{}: run {} differs from run 1 (the physics columns are run 1's)",
+                            v.name,
+                            round + 1
+                        ));
+                    }
+                    m.wall_s.push(wall);
+                }
+            }
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    Ok(measured.into_iter().flatten().collect())
+}
+
+/// The converged compression points as `(D, P)`, in the order recorded.
+fn converged(rows: &[PressRow]) -> Vec<(f64, f64)> {
+    rows.iter()
+        .filter(|r| r.phase == Phase::Compression && r.converged)
+        .map(|r| (r.relative_density, r.punch_pressure_mpa))
+        .collect()
+}
+
+/// Linear interpolation of `y` at `x` on the first segment of `points` that spans it.
+fn interpolate(points: &[(f64, f64)], x: f64) -> Option<f64> {
+    points.windows(2).find_map(|w| {
+        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+        (x0 <= x && x <= x1 && x1 > x0).then(|| y0 + (y1 - y0) * (x - x0) / (x1 - x0))
+    })
+}
+
+/// Upper punch force at the end of the dwell over that at its start, %.
+fn residual_force(rows: &[PressRow]) -> Option<f64> {
+    // The compression's last row is its last converged point, measured with the punch at
+    // rest the step before the dwell's first; the dwell ends with a forced row.
+    let start = rows
+        .iter()
+        .rfind(|r| r.phase == Phase::Compression && r.converged)?;
+    let end = rows.iter().rfind(|r| r.phase == Phase::Dwell)?;
+    (start.upper_force_n > 0.0).then(|| 100.0 * end.upper_force_n / start.upper_force_n)
+}
+
+/// The Heckel fit of the converged points with `0 < P <= p_max`.
+fn heckel(rows: &[PressRow], p_max: f64) -> Option<HeckelFit> {
+    let curve: Vec<(f64, f64)> = converged(rows)
+        .into_iter()
+        .filter(|&(_, p)| p > 0.0 && p <= p_max)
+        .map(|(d, p)| (p, d))
+        .collect();
+    heckel_fit_auto(&curve)
+}
+
+fn median(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn table_rows(measured: &[Measured], target_mpa: f64) -> Vec<TableRow> {
+    let reference = measured.iter().find(|m| m.name == "reference");
+    let ref_dp = reference.map(|m| converged(&m.rows)).unwrap_or_default();
+    let ref_pd: Vec<(f64, f64)> = ref_dp.iter().map(|&(d, p)| (p, d)).collect();
+    let ref_py = reference
+        .and_then(|m| heckel(&m.rows, f64::INFINITY))
+        .map(|h| h.yield_pressure_mpa);
+    let ref_py_to_target = reference
+        .and_then(|m| heckel(&m.rows, target_mpa))
+        .map(|h| h.yield_pressure_mpa);
+    measured
+        .iter()
+        .map(|m| {
+            let dp = converged(&m.rows);
+            let pd: Vec<(f64, f64)> = dp.iter().map(|&(d, p)| (p, d)).collect();
+            let p_at = DENSITIES.map(|d| interpolate(&dp, d));
+            let p_err = DENSITIES.map(|d| {
+                let p = interpolate(&dp, d)?;
+                let pr = interpolate(&ref_dp, d)?;
+                Some(100.0 * (p / pr - 1.0))
+            });
+            let d_at = PRESSURES.map(|p| interpolate(&pd, p));
+            let d_err = PRESSURES.map(|p| Some(interpolate(&pd, p)? - interpolate(&ref_pd, p)?));
+            let h = heckel(&m.rows, f64::INFINITY);
+            let ht = heckel(&m.rows, target_mpa).map(|h| h.yield_pressure_mpa);
+            let combined = p_err.iter().flatten().map(|e| e.abs()).reduce(f64::max);
+            let o = &m.outcome;
+            TableRow {
+                variant: m.name.clone(),
+                change: m.change.clone(),
+                wall_time_median_s: median(&m.wall_s),
+                wall_time_min_s: m.wall_s.iter().copied().fold(f64::INFINITY, f64::min),
+                wall_time_max_s: m.wall_s.iter().copied().fold(0.0, f64::max),
+                repeats: m.wall_s.len(),
+                steps: o.steps,
+                p_at_d06: p_at[0],
+                p_at_d07: p_at[1],
+                p_at_d08: p_at[2],
+                p_err_d06: p_err[0],
+                p_err_d07: p_err[1],
+                p_err_d08: p_err[2],
+                d_at_25_mpa: d_at[0],
+                d_at_50_mpa: d_at[1],
+                d_at_100_mpa: d_at[2],
+                d_err_at_25_mpa: d_err[0],
+                d_err_at_50_mpa: d_err[1],
+                d_err_at_100_mpa: d_err[2],
+                heckel_py_mpa: h.map(|h| h.yield_pressure_mpa),
+                heckel_r_squared: h.map(|h| h.r_squared),
+                heckel_range_lo_mpa: h.map(|h| h.pressure_range_mpa.0),
+                heckel_range_hi_mpa: h.map(|h| h.pressure_range_mpa.1),
+                heckel_py_err_pct: h
+                    .zip(ref_py)
+                    .map(|(h, r)| 100.0 * (h.yield_pressure_mpa / r - 1.0)),
+                heckel_py_to_target_mpa: ht,
+                heckel_py_to_target_err_pct: ht
+                    .zip(ref_py_to_target)
+                    .map(|(h, r)| 100.0 * (h / r - 1.0)),
+                max_overlap_pct: 100.0 * o.max_overlap,
+                residual_force_after_dwell_pct: residual_force(&m.rows),
+                combined_err_pct: combined,
+                max_punch_pressure_mpa: o.max_punch_pressure_mpa,
+                final_relative_density: o.final_relative_density,
+                force_scale: o.force_scale,
+            }
+        })
+        .collect()
+}
+
+/// A cell: the value with `prec` decimals (signed when `signed`), blank when absent.
+fn cell(x: Option<f64>, prec: usize, signed: bool) -> String {
+    match x {
+        Some(v) if signed => format!("{v:+.prec$}"),
+        Some(v) => format!("{v:.prec$}"),
+        None => String::new(),
+    }
+}
+
+fn markdown(base: &PressConfig, rows: &[TableRow], notes: &[String], args: &Args) -> String {
+    let mut s = String::new();
+    let reference = rows.iter().find(|r| r.variant == "reference");
+    s.push_str(&format!(
+        "Errors against `reference` = the finest setting: {}. Scene: {} granules, {} mm bore, \
+         {} mm die, to {} MPa or D = {}, dwell {} steps. Wall time: median of {} run(s).\n\n",
+        reference.map_or("(not run)", |r| r.change.as_str()),
+        base.granules.count,
+        base.die.bore_diameter_mm,
+        base.die.height_mm,
+        base.compression.target_pressure_mpa,
+        base.compression.target_relative_density,
+        base.phases.dwell_steps,
+        args.repeats,
+    ));
+    s.push_str(
+        "| variant | wall (s) | steps | P@D0.8 (MPa) | ΔP@D0.6 (%) | ΔP@D0.7 (%) | ΔP@D0.8 (%) \
+         | ΔD@25 MPa | ΔD@50 MPa | ΔD@100 MPa | Py (MPa) | ΔPy (%) | max overlap (%) \
+         | residual F after dwell (%) | combined (%) |\n",
+    );
+    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} | {} |\n",
+            r.variant,
+            r.wall_time_median_s,
+            r.steps,
+            cell(r.p_at_d08, 1, false),
+            cell(r.p_err_d06, 2, true),
+            cell(r.p_err_d07, 2, true),
+            cell(r.p_err_d08, 2, true),
+            cell(r.d_err_at_25_mpa, 4, true),
+            cell(r.d_err_at_50_mpa, 4, true),
+            cell(r.d_err_at_100_mpa, 4, true),
+            cell(r.heckel_py_mpa, 1, false),
+            cell(r.heckel_py_err_pct, 2, true),
+            r.max_overlap_pct,
+            cell(r.residual_force_after_dwell_pct, 2, false),
+            cell(r.combined_err_pct, 2, false),
+        ));
+    }
+    s.push_str("\nVariants:\n\n");
+    for r in rows {
+        s.push_str(&format!("- `{}`: {}\n", r.variant, r.change));
+    }
+    if let Some(h) = rows.iter().find(|r| r.variant == "reference_half") {
+        s.push_str(&format!(
+            "\nIs the reference converged? Halving its travel per step changes the punch \
+             pressure by up to {} % at D = 0.6-0.8 (the issue wants under 1 %).\n",
+            cell(h.combined_err_pct, 2, false)
+        ));
+    }
+    s.push_str("\nNotes:\n\n");
+    for n in notes {
+        s.push_str(&format!("- {n}\n"));
+    }
+    s
+}
+
+/// One row of `curves.csv`.
+#[derive(Serialize)]
+struct CurvePoint<'a> {
+    variant: &'a str,
+    step: usize,
+    punch_pressure_mpa: f64,
+    relative_density: f64,
+    compact_height_mm: f64,
+    upper_force_n: f64,
+    lower_force_n: f64,
+    wall_friction_n: f64,
+    radial_wall_pressure_mpa: f64,
+    mean_alpha: f64,
+    max_alpha: f64,
+    max_overlap: f64,
+    mean_overlap: f64,
+    granules_in_die: usize,
+}
+
+fn write_outputs(
+    out: &Path,
+    base: &PressConfig,
+    measured: &[Measured],
+    notes: &[String],
+    args: &Args,
+) -> Result<String, Box<dyn std::error::Error>> {
+    let target = base.compression.target_pressure_mpa;
+    let rows = table_rows(measured, target);
+    write_csv(&out.join("table.csv"), &rows)?;
+    let mut notes = notes.to_vec();
+    notes.extend(data_notes(measured, &rows, target));
+    let md = markdown(base, &rows, &notes, args);
+    std::fs::write(out.join("table.md"), &md)?;
+
+    let points: Vec<CurvePoint> = measured
+        .iter()
+        .flat_map(|m| {
+            m.rows
+                .iter()
+                .filter(|r| r.phase == Phase::Compression && r.converged)
+                .map(|r| CurvePoint {
+                    variant: &m.name,
+                    step: r.step,
+                    punch_pressure_mpa: r.punch_pressure_mpa,
+                    relative_density: r.relative_density,
+                    compact_height_mm: r.compact_height_mm,
+                    upper_force_n: r.upper_force_n,
+                    lower_force_n: r.lower_force_n,
+                    wall_friction_n: r.wall_friction_n,
+                    radial_wall_pressure_mpa: r.radial_wall_pressure_mpa,
+                    mean_alpha: r.mean_alpha,
+                    max_alpha: r.max_alpha,
+                    max_overlap: r.max_overlap,
+                    mean_overlap: r.mean_overlap,
+                    granules_in_die: r.granules_in_die,
+                })
+        })
+        .collect();
+    write_csv(&out.join("curves.csv"), &points)?;
+
+    let mut plot = LinePlot::new(
+        "Combined error against wall time (error: max |dP| at D = 0.6, 0.7, 0.8 vs reference)",
+        "wall time, median (s)",
+        "combined error (%)",
+    );
+    plot.size = (1200, 800);
+    // The zero line runs past the slowest run so that the legend (drawn in the lower right)
+    // sits beside the points instead of on them.
+    let t_max = rows
+        .iter()
+        .map(|r| r.wall_time_median_s)
+        .fold(0.0, f64::max);
+    plot = plot.with(
+        "0 % (the reference, by definition)",
+        vec![(0.0, 0.0), (1.35 * t_max, 0.0)],
+        Mark::Line,
+    );
+    for r in &rows {
+        if let Some(e) = r.combined_err_pct {
+            plot = plot.with(&r.variant, vec![(r.wall_time_median_s, e)], Mark::Dots);
+        }
+    }
+    plot.write_png(&out.join("error_vs_time.png"))?;
+
+    // Converged points far above the target (a jammed bed's last increment) would squash the
+    // axis: they are left out of the figure and kept in curves.csv.
+    let clip = 2.0 * target;
+    let mut curves = LinePlot::new(
+        &format!(
+            "Converged compaction curves (points above {clip:.0} MPa not drawn: see curves.csv)"
+        ),
+        "upper punch pressure (MPa)",
+        "relative density",
+    );
+    curves.size = (1200, 800);
+    for m in measured.iter().filter(|m| {
+        matches!(
+            m.name.as_str(),
+            "reference"
+                | "reference_half"
+                | "default"
+                | "travel_x2"
+                | "travel_half"
+                | "dt_half"
+                | "resize_tol_0"
+                | "resize_tol_1e-3"
+        )
+    }) {
+        let pd = converged(&m.rows)
+            .into_iter()
+            .filter(|&(_, p)| p <= clip)
+            .map(|(d, p)| (p, d))
+            .collect();
+        curves = curves.with(&m.name, pd, Mark::Line);
+    }
+    curves.write_png(&out.join("curves.png"))?;
+    Ok(md)
+}
+
+/// What the table's figures themselves call for: converged points far above the target,
+/// Heckel fits that found no window, overlaps past the press's 5% bound.
+fn data_notes(measured: &[Measured], rows: &[TableRow], target_mpa: f64) -> Vec<String> {
+    let mut notes = Vec::new();
+    let jumps: Vec<String> = measured
+        .iter()
+        .filter_map(|m| {
+            let dp = converged(&m.rows);
+            let &(d, p) = dp.iter().max_by(|a, b| a.1.total_cmp(&b.1))?;
+            (p > 2.0 * target_mpa).then(|| format!("{} {p:.0} MPa at D {d:.3}", m.name))
+        })
+        .collect();
+    if !jumps.is_empty() {
+        notes.push(format!(
+            "converged points above twice the {target_mpa:.0} MPa target (the compression stops \
+             at the first converged point past the target; one 6% increment took these runs \
+             from below it to): {}",
+            jumps.join(", ")
+        ));
+    }
+    let no_fit: Vec<&str> = rows
+        .iter()
+        .filter(|r| r.heckel_py_mpa.is_none())
+        .map(|r| r.variant.as_str())
+        .collect();
+    if !no_fit.is_empty() {
+        notes.push(format!(
+            "Py blank: heckel_fit_auto found no window of 3 or more converged points (its \
+             windows are fractions of the largest pressure, which the last point sets): {}; \
+             table.csv's heckel_py_to_target_mpa fits the points at or below the target only",
+            no_fit.join(", ")
+        ));
+    }
+    let over: Vec<String> = rows
+        .iter()
+        .filter(|r| r.max_overlap_pct > 5.0)
+        .map(|r| format!("{} {:.1}%", r.variant, r.max_overlap_pct))
+        .collect();
+    if !over.is_empty() {
+        notes.push(format!(
+            "max overlap above the 5% bound: {}",
+            over.join(", ")
+        ));
+    }
+    notes
+}
+
+fn scratch_dir(out: &Path) -> PathBuf {
+    let name = out
+        .file_name()
+        .map_or("tradeoff".into(), |n| n.to_string_lossy().into_owned());
+    out.with_file_name(format!(".{name}.partial"))
+}
