@@ -513,8 +513,13 @@ impl PowderPipeline {
             narrow_phase,
             integration_parameters: params,
         } = sets;
-        let dropped = self.drop_removed(colliders);
-        self.refresh_reach(colliders);
+        // One pass over the granule colliders: the refresh also finds removed ones, and
+        // dropping them keeps the survivors' refreshed entries (the vectors are retained).
+        let dropped = if self.refresh_reach(colliders) {
+            0
+        } else {
+            self.drop_removed(colliders)
+        };
         let GatherOutput {
             boundary,
             max_overlap,
@@ -572,10 +577,12 @@ impl PowderPipeline {
 
     /// Step 1b: each granule's centre, the step's motion and its reach (see
     /// [`crate::pressure`]'s skip test). One pass over the granule colliders in registration
-    /// order.
-    fn refresh_reach(&mut self, colliders: &ColliderSet) {
+    /// order. Returns whether every granule's collider is still in the set.
+    fn refresh_reach(&mut self, colliders: &ColliderSet) -> bool {
+        let mut all_present = true;
         for i in 0..self.handles.len() {
             let Some(co) = colliders.get(self.handles[i]) else {
+                all_present = false;
                 continue;
             };
             let c = co.position().translation.to_array();
@@ -593,6 +600,7 @@ impl PowderPipeline {
                 ShapeKind::Scaled(_) => f32::INFINITY,
             };
         }
+        all_present
     }
 
     /// Step 3: the coupled law on every granule, in parallel above the threshold. The result
@@ -963,7 +971,7 @@ mod tests {
             }
             world.step();
             p.drop_removed(&world.colliders);
-            p.refresh_reach(&world.colliders);
+            assert!(p.refresh_reach(&world.colliders));
             let (mut fa, mut ka) = (vec![0.0; p.len()], vec![0.0; p.len()]);
             let (mut fb, mut kb) = (fa.clone(), ka.clone());
             let mut scratch = Vec::new();
