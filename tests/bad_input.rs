@@ -14,6 +14,8 @@
 //! `tests/assets.rs`; the fix-command parser's common errors by `tests/fix_command.rs`.)
 #![cfg(feature = "report")]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -299,21 +301,7 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
         let e = Press::new(c)
             .err()
             .unwrap_or_else(|| panic!("{field} accepted"));
-        match &e {
-            PowderError::OutOfRange {
-                field: f,
-                value: v,
-                allowed: a,
-            } => {
-                assert_eq!(*f, field);
-                assert!(
-                    *v == value || (v.is_nan() && value.is_nan()),
-                    "{field}: {v}"
-                );
-                assert_eq!(*a, allowed, "{field}");
-            }
-            other => panic!("{field}: expected OutOfRange, got {other:?}"),
-        }
+        common::assert_out_of_range_error(&e, field, value, allowed);
         assert_eq!(
             e.to_string(),
             format!("{field} = {value} is out of range: allowed {allowed}")

@@ -1,6 +1,8 @@
 //! Validation of [`Material`] and [`Settings`]: each out-of-range or missing field is a
 //! structured error naming the field, the value and the allowed range.
 
+mod common;
+
 use rapier_powder::{GranuleState, Hardening, LawParams, Material, PowderError, Settings};
 
 fn with_hardening(model: Hardening) -> Settings {
@@ -22,21 +24,7 @@ fn assert_out_of_range(
     message: &str,
 ) {
     let e = material.validate(&settings).unwrap_err();
-    match &e {
-        PowderError::OutOfRange {
-            field: f,
-            value: v,
-            allowed: a,
-        } => {
-            assert_eq!(*f, field);
-            assert!(
-                *v == value || (v.is_nan() && value.is_nan()),
-                "{field}: {v} != {value}"
-            );
-            assert_eq!(*a, allowed);
-        }
-        other => panic!("{field} = {value}: expected OutOfRange, got {other:?}"),
-    }
+    common::assert_out_of_range_error(&e, field, value, allowed);
     assert_eq!(e.to_string(), message);
     // the law validates on every update, and LawParams::new too
     assert!(LawParams::new(&material, &settings).is_err());

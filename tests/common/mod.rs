@@ -50,3 +50,28 @@ pub fn step(w: &mut PhysicsWorld, p: &mut PowderPipeline) -> rapier_powder::Step
     w.step();
     p.update_world(w).expect("update")
 }
+
+/// Asserts that `e` is `OutOfRange { field, value, allowed }` with these values (a NaN value
+/// matches a NaN).
+pub fn assert_out_of_range_error(
+    e: &rapier_powder::PowderError,
+    field: &str,
+    value: f64,
+    allowed: &str,
+) {
+    match e {
+        rapier_powder::PowderError::OutOfRange {
+            field: f,
+            value: v,
+            allowed: a,
+        } => {
+            assert_eq!(*f, field);
+            assert!(
+                *v == value || (v.is_nan() && value.is_nan()),
+                "{field}: {v} != {value}"
+            );
+            assert_eq!(*a, allowed, "{field}");
+        }
+        other => panic!("{field} = {value}: expected OutOfRange, got {other:?}"),
+    }
+}
