@@ -288,6 +288,7 @@ impl LawBed {
                             force: (k * overlap).max(0.0) * jitter,
                             stiffness: k,
                             radius: *radius,
+                            r0: self.r0,
                             modulus: MODULUS,
                             beta: self.beta,
                         };

@@ -353,6 +353,16 @@ impl GranuleState {
         self.pressure.max_lower = p;
     }
 
+    /// The `alpha` that step 5 (relaxation) would give this granule over a step `dt` if its
+    /// target were `target`; the state is not changed. The coupled update uses it to know the
+    /// radius a trial target increment would give the collider.
+    pub fn relaxed_alpha(&self, target: f64, dt: f64, params: &LawParams) -> f64 {
+        let mut trial = *self;
+        trial.alpha_target = target.clamp(params.alpha_min, 1.0);
+        trial.relax(dt, params);
+        trial.alpha
+    }
+
     /// Step 4: a moved target, clamped to `[alpha_min, 1]`. Increments are finite or +-inf
     /// (never NaN), so the clamp always lands in range.
     fn set_target(&mut self, target: f64, params: &LawParams) {
