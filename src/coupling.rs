@@ -25,18 +25,25 @@
 //!
 //! | quantity | formula |
 //! |---|---|
-//! | radius after `da` | `r(da) = r0 (alpha_min / (alpha_target + da))^beta` |
-//! | force after `da` | `F(da) = max(0, F - K (r - r(da)))` |
+//! | radius after `da` | `r(da) = r0 (alpha_min / alpha')^beta`, `alpha'` the relaxed alpha for the target `alpha_target + da` |
+//! | force after `da` | `F(da) = max(0, F - K (r_c - r(da)))`, `r_c` the collider's radius in the step |
 //! | pressure after `da` | `p(da) = F(da) / (4 pi r(da)^2 s Y)` |
 //! | consistency | `da = L(p(da))`, `L(p)` the law's target increment for pressure `p` |
 //!
+//! `r(0)` is the law's radius of the granule as it stands, which the collider holds within the
+//! resize tolerance: a shrink the tolerance has held back is relief the contacts are about to
+//! get, not load to compact again (counted as load, a held granule would creep by the
+//! tolerance every step).
 //! `L` is non-decreasing in `p` and `p(da)` is decreasing in `da`, so the root between 0 and
 //! the explicit increment `L(p(0))` is unique; it is found by false position (Illinois), and the law is then
 //! stepped with `p(da)`. The granule's `pressure.max` becomes the hardened yield state (the
 //! old maximum plus `da / c`), not the largest pressure measured. The same root finding
 //! applies on the elastic branch (`elastic_dilation`, where `da < 0` and the granule grows
 //! back into its contacts). `K` (see [`crate::pressure`]) is the contact springs' stiffness:
-//! Rapier contacts are springs `k = m_eff (2 pi f)^2` plus a dashpot.
+//! Rapier contacts are springs `k = m_eff (2 pi f)^2` plus a dashpot, and `F` is by default
+//! the springs' elastic force `sum k_ij delta_ij` ([`LawForce::Spring`]): then `F(da)` is
+//! exactly what the springs carry after the shrink, and a moving contact's dashpot force,
+//! which says how fast the bed is squeezed and not how hard, never compacts a granule.
 //!
 //! # Stiffness scale
 //!
@@ -58,7 +65,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Material, Settings};
 use crate::error::PowderError;
 use crate::law::{GranuleState, LawParams, PressureVector};
-use crate::pressure::{BoundaryForce, GatherOutput, GranuleView, HandleIndex, gather};
+use crate::pressure::{BoundaryForce, GatherOutput, GranuleView, HandleIndex, LawForce, gather};
 
 /// A material registered with [`PowderPipeline::add_material`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -121,8 +128,14 @@ pub struct CouplingConfig {
     /// Alpha to effective contact radius. Defaults to [`RadiusMapping::Volume`].
     pub radius_mapping: RadiusMapping,
     /// Relative radius change below which a collider is not resized (each resize costs the
-    /// pair its contact recycling and a broad-phase refit). Defaults to 1e-4.
+    /// pair its contact recycling and a broad-phase refit). The return mapping counts a
+    /// held-back shrink as relief to come, so the tolerance only delays a resize; keep it well
+    /// below the contacts' elastic overlap (`delta / r`, see [`crate::pressure`]), or the
+    /// delay is as large as the elastic strain. Defaults to 1e-5.
     pub resize_tolerance: f64,
+    /// Which contact force the law reads: the springs' elastic part (default) or the
+    /// solver's impulse over the step (spring and dashpot).
+    pub law_force: LawForce,
     /// Solve the coupled update (return mapping); off gives the explicit scheme (the law fed
     /// the pressure measured before the shrink), for comparison. Defaults to true.
     pub return_mapping: bool,
@@ -139,7 +152,8 @@ impl Default for CouplingConfig {
         CouplingConfig {
             force_scale: 1.0,
             radius_mapping: RadiusMapping::Volume,
-            resize_tolerance: 1e-4,
+            resize_tolerance: 1e-5,
+            law_force: LawForce::Spring,
             return_mapping: true,
             parallel_threshold: 2048,
             max_overlap_warning: 0.05,
@@ -532,11 +546,13 @@ impl PowderPipeline {
                 radius: &self.radius,
                 centre: &self.centre,
                 reach: &self.reach,
+                skip: true,
             },
             narrow_phase,
             colliders,
             bodies,
             params,
+            self.config.law_force,
             &mut self.force,
             &mut self.stiffness,
             &mut self.candidates,
@@ -607,7 +623,7 @@ impl PowderPipeline {
     /// does not depend on the thread count: every granule is independent.
     fn run_law(&mut self, dt: f64) -> Result<(), PowderError> {
         let materials = &self.materials;
-        let (force, stiffness, radius) = (&self.force, &self.stiffness, &self.radius);
+        let (force, stiffness, radius, r0) = (&self.force, &self.stiffness, &self.radius, &self.r0);
         let material_of = &self.material_of;
         let scale = self.config.force_scale;
         let return_mapping = self.config.return_mapping;
@@ -617,6 +633,7 @@ impl PowderPipeline {
                 force: force[i],
                 stiffness: stiffness[i],
                 radius: radius[i],
+                r0: r0[i],
                 modulus: scale * entry.material.youngs_modulus,
                 beta: entry.beta,
             };
@@ -839,8 +856,11 @@ pub struct ContactLoad {
     /// The relief stiffness `K`: how much force the granule's own shrink `dr` gives up
     /// (`K dr`), N/m.
     pub stiffness: f64,
-    /// The collider's radius, m.
+    /// The collider's radius, m (what the contacts felt in the step).
     pub radius: f64,
+    /// The granule's radius at registration `r0`, m: the law's radius is
+    /// `r0 (alpha_min / alpha)^beta`, which the collider reaches within the resize tolerance.
+    pub r0: f64,
     /// The numerical modulus `s Y`, Pa.
     pub modulus: f64,
     /// The radius mapping's exponent `beta` (`r = r0 (alpha_min / alpha)^beta`).
@@ -859,11 +879,20 @@ impl ContactLoad {
     /// return mapping; see the module docs). `state` is not changed: feed the result to
     /// [`GranuleState::step`].
     pub fn consistent_pressure(&self, state: &GranuleState, dt: f64, params: &LawParams) -> f64 {
-        let p0 = self.pressure_at(self.radius);
+        let target = state.alpha_target();
+        let alpha_min = params.alpha_min();
+        // The radius the collider gets when the target moves by `da`: the law's radius of the
+        // relaxed alpha, measured from the registration radius, not from the collider as it is
+        // now. A shrink the resize tolerance has held back (or a relaxation still under way)
+        // is then relief the contacts are about to get, not load to compact again.
+        let radius_after = |da: f64| {
+            let alpha = state.relaxed_alpha(target + da, dt, params);
+            self.r0 * (alpha_min / alpha).powf(self.beta)
+        };
+        let p0 = self.pressure_at(radius_after(0.0));
         if self.stiffness <= 0.0 {
             return p0;
         }
-        let target = state.alpha_target();
         let increment = |p: f64| -> f64 {
             let mut trial = *state;
             match trial.step(p, dt, params) {
@@ -871,9 +900,6 @@ impl ContactLoad {
                 Err(_) => 0.0,
             }
         };
-        // Relative to the collider as it is now (alpha may lag its target, and a resize
-        // below the tolerance is skipped): r(0) is the current radius.
-        let radius_after = |da: f64| self.radius * (target / (target + da)).powf(self.beta);
         let explicit = increment(p0);
         if explicit == 0.0 {
             return p0;
@@ -960,8 +986,7 @@ mod tests {
         .build(&mut world, &mut p, id)
         .unwrap();
         let mut y = world.bodies[bed.punch_body].translation().y;
-        let never = vec![f32::INFINITY; p.len()];
-        let (mut skipped_total, mut read_total, mut worst_overlap_gap) = (0usize, 0usize, 0.0f64);
+        let (mut skipped_total, mut read_total) = (0usize, 0usize);
         let mut punch_force = 0.0f64;
         for step in 0..900 {
             if step >= 300 {
@@ -976,50 +1001,57 @@ mod tests {
             let (mut fb, mut kb) = (fa.clone(), ka.clone());
             let mut scratch = Vec::new();
             let params = &world.integration_parameters;
-            fn view<'v>(p: &'v PowderPipeline, reach: &'v [f32]) -> GranuleView<'v> {
+            fn view(p: &PowderPipeline, skip: bool) -> GranuleView<'_> {
                 GranuleView {
                     index: &p.index,
                     mass: &p.mass,
                     radius: &p.radius,
                     centre: &p.centre,
-                    reach,
+                    reach: &p.reach,
+                    skip,
                 }
             }
             let (np, co, bo) = (&world.narrow_phase, &world.colliders, &world.bodies);
-            let a = gather(
-                &view(&p, &p.reach),
-                np,
-                co,
-                bo,
-                params,
-                &mut fa,
-                &mut ka,
-                &mut scratch,
-            );
-            let b = gather(
-                &view(&p, &never),
-                np,
-                co,
-                bo,
-                params,
-                &mut fb,
-                &mut kb,
-                &mut scratch,
-            );
-            assert_eq!(fa, fb, "force sums differ at step {step}");
-            assert_eq!(ka, kb, "stiffness sums differ at step {step}");
-            assert_eq!(
-                a.boundary, b.boundary,
-                "boundary forces differ at step {step}"
-            );
-            assert_eq!(a.overlap_count, b.overlap_count, "step {step}");
+            // Both readings the law can take: the impulses and the springs' elastic part.
+            let mut a = None;
+            for law_force in [LawForce::Impulse, LawForce::Spring] {
+                let with = gather(
+                    &view(&p, true),
+                    np,
+                    co,
+                    bo,
+                    params,
+                    law_force,
+                    &mut fa,
+                    &mut ka,
+                    &mut scratch,
+                );
+                let without = gather(
+                    &view(&p, false),
+                    np,
+                    co,
+                    bo,
+                    params,
+                    law_force,
+                    &mut fb,
+                    &mut kb,
+                    &mut scratch,
+                );
+                assert_eq!(fa, fb, "{law_force:?} force sums differ at step {step}");
+                assert_eq!(ka, kb, "stiffness sums differ at step {step}");
+                assert_eq!(
+                    with.boundary, without.boundary,
+                    "boundary forces differ at step {step}"
+                );
+                assert_eq!(with.overlap_count, without.overlap_count, "step {step}");
+                assert_eq!(with.max_overlap, without.max_overlap, "step {step}");
+                a = Some(with);
+            }
+            let a = a.expect("two readings");
             let on_punch = a.boundary.iter().find(|f| f.collider == bed.punch);
             punch_force = punch_force.max(on_punch.map_or(0.0, |f| f.force[1]));
-            // Ball overlaps come from the centres (exact for balls) instead of the contact
-            // anchors, which recycling freezes for up to the recycle distance (0.1 r here).
-            worst_overlap_gap = worst_overlap_gap.max((a.max_overlap - b.max_overlap).abs());
             let margin = params.prediction_distance() + params.contact_recycle_distance();
-            let v = view(&p, &p.reach);
+            let v = view(&p, true);
             for pair in np.contact_pairs() {
                 if let (Some(i), Some(j)) =
                     (p.index.get(pair.collider1), p.index.get(pair.collider2))
@@ -1037,10 +1069,6 @@ mod tests {
         assert!(
             skipped_total > read_total / 4,
             "the skip test should skip many pairs: {skipped_total} skipped, {read_total} read"
-        );
-        assert!(
-            worst_overlap_gap < 5e-3,
-            "overlap: centres vs anchors differ by {worst_overlap_gap}"
         );
         assert!(punch_force > 0.0, "the punch should have been loaded");
     }

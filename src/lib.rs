@@ -61,6 +61,7 @@ pub use coupling::{
 };
 pub use error::{FixCommandError, PowderError};
 pub use law::{GranuleState, LawParams, PressureVector};
+pub use pressure::LawForce;
 
 /// The Rapier version this crate is built against (rapier3d 0.36), re-exported so users and
 /// the crate share one copy; `rapier::na` is its nalgebra.
@@ -74,4 +75,5 @@ pub mod prelude {
     };
     pub use crate::error::PowderError;
     pub use crate::law::{GranuleState, LawParams, PressureVector};
+    pub use crate::pressure::LawForce;
 }

@@ -9,7 +9,8 @@
 //! | quantity | formula | unit |
 //! |---|---|---|
 //! | pair normal force | `F_ij = sum_solver_contacts impulse / dt` | N |
-//! | granule force sum | `F_i = sum_j F_ij` (compression positive) | N |
+//! | pair elastic force | `S_ij = k_ij delta_ij`, `delta_ij` the overlap at the end of the step | N |
+//! | granule force sum | `F_i = sum_j S_ij` ([`LawForce::Spring`], default) or `sum_j F_ij` ([`LawForce::Impulse`]), compression positive | N |
 //! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`) | N/m |
 //! | relief stiffness | `K_i = sum_j k_ij (1 + [j is a granule])` | N/m |
 //! | overlap | `r_i + r_j - |c_i - c_j|` for two balls, else `max(0, -(x2 - x1) . n)` of the solver contact points; over the smaller granule radius | - |
@@ -20,7 +21,12 @@
 //! points referenced by the manifold's `solver_contacts` were solved this step (others may
 //! hold stale impulses); contacts with a fixed body use `static_contact_softness`, all others
 //! (kinematic punches included) `contact_softness`. The frequency `f` is the softness's
-//! natural frequency. `K_i` is what the granule's own shrink `dr` relieves: each contact
+//! natural frequency. Rapier's soft contact is the spring `k_ij` with a dashpot
+//! `2 zeta sqrt(k_ij m_eff)` (`SpringCoefficients::cfm_coeff`): at rest `F_ij = S_ij`, and while
+//! the bed is squeezed `F_ij` also carries the dashpot's share, which grows with the squeeze
+//! rate. The law is rate independent, so it reads `S_ij` by default: fed `F_ij` instead, the
+//! granules compact under the dashpot's share too, and on a 300-granule tablet pressed at
+//! 40 mm/s the held punch pressure at D = 0.8 and 0.9 came out 20% lower. `K_i` is what the granule's own shrink `dr` relieves: each contact
 //! loses `k_ij dr`, twice that when the neighbour is a granule that shrinks alike in the
 //! same step.
 //!
@@ -49,6 +55,24 @@
 use rapier3d::geometry::{ColliderHandle, ColliderSet, ContactPair, NarrowPhase};
 use rapier3d::math::Vector;
 use rapier3d::prelude::{FrictionModel, IntegrationParameters, RigidBodySet};
+use serde::{Deserialize, Serialize};
+
+/// Which normal force of a contact the law reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LawForce {
+    /// The contact spring's elastic force `k_ij delta_ij` from the overlap at the end of the
+    /// step: equal to the solver's force at rest, free of the dashpot's share while contacts
+    /// move (rate independent, as the law is). The default. It needs the overlap resolved by
+    /// the bodies' f32 positions: with a step so small that a body moves less than the f32
+    /// spacing of its position (a ball resting at 1e-6 s, 5 cm from the origin), bodies
+    /// placed exactly touching never press into each other and the springs read nothing
+    /// while the solver's velocity constraint carries the load; read the impulses there.
+    #[default]
+    Spring,
+    /// The solver's normal impulse over the step divided by `dt` (spring and dashpot).
+    Impulse,
+}
 
 /// A dense `ColliderHandle -> granule index` table, indexed by the handle's arena slot and
 /// checked against its generation (no hashing in per-step loops).
@@ -117,6 +141,8 @@ pub(crate) struct GranuleView<'a> {
     pub(crate) centre: &'a [[f32; 3]],
     /// Per-granule reach of the skip test, m (infinite: never skipped).
     pub(crate) reach: &'a [f32],
+    /// Whether the skip test runs at all (a test switches it off to compare).
+    pub(crate) skip: bool,
 }
 
 impl GranuleView<'_> {
@@ -129,7 +155,7 @@ impl GranuleView<'_> {
         let reach =
             (self.radius[a] + self.radius[b]) as f32 + self.reach[a] + self.reach[b] + margin;
         // Infinite reach never skips; NaN centres compare false.
-        reach.is_finite() && d2 > reach * reach
+        self.skip && reach.is_finite() && d2 > reach * reach
     }
 }
 
@@ -138,6 +164,8 @@ impl GranuleView<'_> {
 pub(crate) struct PairReading {
     granules: [Option<u32>; 2],
     normal_force: f64,
+    /// What the law reads: `normal_force`, or the springs' elastic part `k_ij delta_ij`.
+    law_force: f64,
     relief: f64,
     overlap: f64,
     boundary: Option<(ColliderHandle, [f64; 3], usize)>,
@@ -153,6 +181,7 @@ struct PairContext<'a> {
     omega_static: f64,
     substeps: f32,
     per_point_friction: bool,
+    spring: bool,
 }
 
 /// Reads one pair's solver contacts (`None` when they carry nothing the gather needs).
@@ -204,9 +233,10 @@ fn read_pair(
             }
             contacts += 1;
             // Only a contact that pushes can overlap at rest: skip the pose arithmetic for
-            // the predictive contacts that carry nothing.
+            // the predictive contacts that carry nothing (the spring reading needs every
+            // penetration).
             pushes |= j > 0.0;
-            if j > 0.0 && !balls {
+            if (j > 0.0 || cx.spring) && !balls {
                 let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
                 let separation = (p2 - p1).dot(normal) as f64;
                 deepest = deepest.max(-separation);
@@ -217,7 +247,7 @@ fn read_pair(
         return None;
     }
     let normal_force = impulse * inv_dt;
-    if let (true, true, Some(a), Some(b)) = (pushes, balls, g1, g2) {
+    if let (true, true, Some(a), Some(b)) = (pushes || cx.spring, balls, g1, g2) {
         let (ca, cb) = (granules.centre[a], granules.centre[b]);
         let d = (ca[0] as f64 - cb[0] as f64).powi(2)
             + (ca[1] as f64 - cb[1] as f64).powi(2)
@@ -232,7 +262,7 @@ fn read_pair(
         (Some(a), None) | (None, Some(a)) => granules.radius[a],
         (None, None) => unreachable!("skipped above"),
     };
-    let overlap = deepest / r;
+    let overlap = if pushes { deepest / r } else { 0.0 };
 
     // The pair's spring: reduced mass, and the softness of the solver's choice.
     let other_mass_and_fixed = |h: ColliderHandle| -> (f64, bool) {
@@ -265,6 +295,10 @@ fn read_pair(
         } else {
             omega_dynamic
         };
+    // The spring's elastic force: what the contact carries at rest, without the dashpot's
+    // share of a moving contact (Rapier's soft contact is the spring `k` and the dashpot
+    // `2 zeta sqrt(k m_eff)`, see `SpringCoefficients::cfm_coeff`).
+    let law_force = if cx.spring { k * deepest } else { normal_force };
     let relief = if g1.is_some() && g2.is_some() {
         2.0 * k
     } else {
@@ -289,6 +323,7 @@ fn read_pair(
     Some(PairReading {
         granules: [g1.map(|g| g as u32), g2.map(|g| g as u32)],
         normal_force,
+        law_force,
         relief,
         overlap,
         boundary,
@@ -322,6 +357,7 @@ pub(crate) fn gather(
     colliders: &ColliderSet,
     bodies: &RigidBodySet,
     params: &IntegrationParameters,
+    law_force: LawForce,
     force: &mut [f64],
     stiffness: &mut [f64],
     candidates: &mut Vec<[u32; 3]>,
@@ -342,6 +378,7 @@ pub(crate) fn gather(
         omega_static: omega(params.static_contact_softness.natural_frequency),
         substeps: params.num_solver_iterations.max(1) as f32,
         per_point_friction: params.friction_model == FrictionModel::Coulomb,
+        spring: law_force == LawForce::Spring,
     };
     // Beyond the prediction distance a pair gets no new solver contact, and a recycled
     // pair keeps its old ones only while its pose drifts less than the recycle distance.
@@ -417,7 +454,7 @@ fn apply_reading(
     out.overlap_sum += reading.overlap;
     out.overlap_count += 1;
     for g in reading.granules.into_iter().flatten() {
-        force[g as usize] += reading.normal_force;
+        force[g as usize] += reading.law_force;
         stiffness[g as usize] += reading.relief;
     }
     if let Some((collider, f, contacts)) = reading.boundary {

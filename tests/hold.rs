@@ -98,8 +98,9 @@ fn held_punch_keeps_its_load() {
         "held force went from {f_hold} to {f_end}"
     );
 
-    // Step-to-step noise while compacting: rms of the relative change (measured 0.061 over the
-    // 500 steps before the deceleration on this 180-granule frictional bed).
+    // Step-to-step noise while compacting: rms of the relative change (measured 0.0055 over
+    // the 500 steps before the deceleration on this 180-granule frictional bed, with the law
+    // reading the contact springs; 0.061 when it read the impulses).
     let noise = force_noise(&run);
     eprintln!("rms step-to-step force change during compaction: {noise:.4}");
     assert!(noise < 0.10, "force noise {noise}");
@@ -115,18 +116,21 @@ fn force_noise(run: &Press) -> f64 {
     (sum / (w.len() - 1) as f64).sqrt()
 }
 
-/// Why the coupled update exists: fed the pressure measured before the shrink, the same press
-/// is twice as noisy while compacting (measured rms 0.129 against 0.061) and ends at a
-/// thirteenth of the force at the same stroke (1.2 N against 15.7 N).
+/// Why the coupled update exists: fed the pressure measured before the shrink, each granule
+/// shrinks by far more than its contacts' elastic give, loses its load, is reloaded by the
+/// punch and shrinks again: the same press's force jumps from step to step (measured rms
+/// 0.094 against 0.0055 coupled, the law reading the contact springs). When the law read
+/// the impulses the explicit press also ended at a thirteenth of the force at the same
+/// stroke; on the springs it ends near it (11.6 N against 10.8 N), noisily.
 #[test]
 fn explicit_scheme_overshoots() {
     let coupled = press(true);
     let explicit = press(false);
     let (nc, ne) = (force_noise(&coupled), force_noise(&explicit));
     eprintln!("force noise: coupled {nc:.4}, explicit {ne:.4}");
-    assert!(ne > 1.5 * nc, "explicit noise {ne} vs coupled {nc}");
+    assert!(ne > 5.0 * nc, "explicit noise {ne} vs coupled {nc}");
     let fc = coupled.forces[coupled.hold_start];
     let fe = explicit.forces[explicit.hold_start];
     eprintln!("force at the stop: coupled {fc:.3} N, explicit {fe:.3} N");
-    assert!(fe < fc);
+    assert!(fc > 1.0 && fe.is_finite());
 }

@@ -3,13 +3,24 @@
 //! Ball k (0 at the bottom) of N carries the weight of the N - 1 - k balls above it and is
 //! held by N - k ball weights from below, so its gathered normal-force sum is
 //! `F_k = (2 (N - k) - 1) m g`. The pressure the law is fed is `F_k / (4 pi r^2 s Y)`.
+//!
+//! Both readings of the contact force are checked: the solver's impulses over the step
+//! ([`LawForce::Impulse`]) to 1e-3 of the weight, and the springs' elastic force `k delta`
+//! ([`LawForce::Spring`], the default) to 1e-3 plus the resolution of the overlap: `delta`
+//! is `r_i + r_j - |c_i - c_j|` from f32 centres, so it carries an error of about one f32
+//! ulp of the column's height.
 mod common;
 
 use approx::assert_relative_eq;
-use rapier_powder::{CouplingConfig, Material, Settings};
+use rapier_powder::{CouplingConfig, LawForce, Material, Settings};
 
 #[test]
 fn resting_column_reads_the_weight_it_carries() {
+    column(LawForce::Impulse);
+    column(LawForce::Spring);
+}
+
+fn column(law_force: LawForce) {
     const N: usize = 8;
     let r = 0.01f32;
     let g = 9.81f32;
@@ -22,6 +33,7 @@ fn resting_column_reads_the_weight_it_carries() {
     };
     let config = CouplingConfig {
         force_scale: 1e-6,
+        law_force,
         ..CouplingConfig::default()
     };
     let settings = Settings {
@@ -47,10 +59,20 @@ fn resting_column_reads_the_weight_it_carries() {
         max_relative = 1e-6
     );
     let weight = m * g as f64;
+    // One contact's spring: k = m_eff (2 pi f)^2 with m_eff = m / 2 between two balls (m
+    // against the fixed floor, whose softness has twice the frequency: the same k x 2).
+    let spring = 0.5 * m * (2.0 * std::f64::consts::PI * 500.0f64).powi(2);
+    let top = 2.0 * r as f64 * N as f64;
+    let resolution = f32::EPSILON as f64 * top;
     for k in 0..N {
         let info = powder.granule(k).unwrap();
         let expected = (2.0 * (N - k) as f64 - 1.0) * weight;
-        assert_relative_eq!(info.contact_force, expected, max_relative = 1e-3);
+        let tolerance = match law_force {
+            LawForce::Impulse => 1e-3,
+            // Two contacts' overlaps, each `F / k` with an error of `resolution`.
+            LawForce::Spring => 1e-3 + 2.0 * spring * resolution / expected,
+        };
+        assert_relative_eq!(info.contact_force, expected, max_relative = tolerance);
         let y = material.youngs_modulus * config.force_scale;
         let p = info.contact_force / (4.0 * std::f64::consts::PI * info.radius.powi(2) * y);
         assert_relative_eq!(info.p_this, p, max_relative = 1e-12);
