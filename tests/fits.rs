@@ -2,7 +2,9 @@
 //! automatic window), Kawakita and plain least squares; degenerate inputs give `None`.
 #![cfg(feature = "report")]
 
-use rapier_powder::report::fits::{heckel_fit, heckel_fit_auto, kawakita_fit, linear_fit};
+use rapier_powder::report::fits::{
+    heckel_fit, heckel_fit_auto, kawakita_fit, linear_fit, pressure_at_density,
+};
 
 /// Relative difference `|a - b| / |b|`.
 fn rel(a: f64, b: f64) -> f64 {
@@ -189,4 +191,43 @@ fn degenerate_inputs_give_none() {
     let mut k_nan = kawakita.clone();
     k_nan[0].0 = nan;
     assert_eq!(kawakita_fit(&k_nan, d0, (0.0, 300.0)), None);
+}
+
+#[test]
+fn pressure_at_density_reads_an_exponential_curve_exactly_and_averages_scatter() {
+    // P = 5 exp(4 D): ln P is linear in D, so the fit is exact at any D in the range.
+    let exact: Vec<(f64, f64)> = (0..20)
+        .map(|i| {
+            let d = 0.6 + 0.02 * i as f64;
+            (5.0 * (4.0 * d).exp(), d)
+        })
+        .collect();
+    for d in [0.7, 0.8, 0.9] {
+        let p = pressure_at_density(&exact, d, (0.65, 0.95)).unwrap();
+        assert!(rel(p, 5.0 * (4.0 * d).exp()) < 1e-12, "D {d}: {p}");
+    }
+    // Multiplicative scatter of +-10% around the same curve: one point is off by up to 10%,
+    // the line through 16 of them by much less.
+    let mut state = 7u64;
+    let noisy: Vec<(f64, f64)> = exact
+        .iter()
+        .map(|&(p, d)| (p * (1.0 + 0.1 * noise(&mut state)), d))
+        .collect();
+    let p = pressure_at_density(&noisy, 0.8, (0.65, 0.95)).unwrap();
+    assert!(rel(p, 5.0 * 3.2f64.exp()) < 0.04, "{p}");
+    // No extrapolation, too few points, bad data: None.
+    assert_eq!(pressure_at_density(&exact, 0.99, (0.65, 0.95)), None);
+    assert_eq!(pressure_at_density(&exact[..2], 0.61, (0.6, 0.62)), None);
+    assert_eq!(
+        pressure_at_density(&[(f64::NAN, 0.8)], 0.8, (0.7, 0.9)),
+        None
+    );
+    assert_eq!(pressure_at_density(&exact, 0.8, (0.9, 0.7)), None);
+    // Points at zero or negative pressure (a hold that lost its load) are left out.
+    let mut with_zero = exact.clone();
+    with_zero.push((0.0, 0.8));
+    assert_eq!(
+        pressure_at_density(&with_zero, 0.8, (0.65, 0.95)),
+        pressure_at_density(&exact, 0.8, (0.65, 0.95))
+    );
 }

@@ -139,6 +139,34 @@ pub fn heckel_fit(curve: &[(f64, f64)], range_mpa: (f64, f64)) -> Option<HeckelF
     heckel_of(&selected)
 }
 
+/// The pressure at relative density `density` read off a fit of `ln P = m D + c` to the
+/// points of `curve` (`(pressure MPa, relative density)` pairs) with `range.0 <= D <= range.1`
+/// and `P > 0`: the compaction curve is close to exponential in D above the
+/// rearrangement region, and one line through several held points averages the scatter a
+/// small bed gives single points (force chains forming and giving way).
+///
+/// Returns `None` when the curve holds a non-finite number, the range is NaN or reversed,
+/// fewer than three points are left, or `density` is outside the range (no extrapolation).
+pub fn pressure_at_density(curve: &[(f64, f64)], density: f64, range: (f64, f64)) -> Option<f64> {
+    let (lo, hi) = range;
+    if lo.is_nan() || hi.is_nan() || lo > hi || !curve_is_finite(curve) {
+        return None;
+    }
+    if !(density >= lo && density <= hi) {
+        return None;
+    }
+    let selected: Vec<(f64, f64)> = curve
+        .iter()
+        .filter(|&&(p, d)| p > 0.0 && d >= lo && d <= hi)
+        .map(|&(p, d)| (d, p.ln()))
+        .collect();
+    if selected.len() < 3 {
+        return None;
+    }
+    let fit = linear_fit(&selected)?;
+    Some((fit.slope * density + fit.intercept).exp())
+}
+
 /// Fits the Heckel equation over a pressure window chosen automatically.
 ///
 /// The rule, deterministic for a given curve:
