@@ -51,6 +51,10 @@ use crate::config::{Material, Settings, out_of_range, positive};
 use crate::coupling::{CouplingConfig, MaterialId, PowderPipeline, RadiusMapping};
 use crate::error::PowderError;
 
+/// The largest `2 pi f dt / substeps` the press accepts for compression (see
+/// [`NumericsConfig::contact_frequency_hz`]).
+const MAX_SPRING_PHASE: f64 = 10.0;
+
 /// Granule sizes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -139,13 +143,28 @@ pub struct NumericsConfig {
     /// Solver substeps (`num_solver_iterations`). Defaults to 4.
     pub substeps: usize,
     /// Natural frequency of granule contacts, Hz (twice this against fixed bodies).
-    /// Defaults to 8000.
+    /// Defaults to 32000: stiff enough that at the overlap bound the simulated forces are
+    /// large against the granules' inertia (the compaction is quasi-static at the default
+    /// punch speed), soft enough that a substep resolves the spring (`2 pi f dt / substeps`
+    /// = 5; at 20 and above the springs are not resolved and the compaction curve depends on
+    /// dt, see the crate README's convergence section).
     pub contact_frequency_hz: f64,
     /// Damping ratio of the contacts. Defaults to 1.
     pub contact_damping_ratio: f64,
     /// Time step during fill and settle, s (larger: settling needs no accuracy). Defaults to
     /// 2e-4.
     pub fill_dt_s: f64,
+    /// Viscous damping of the granules' motion from compression on, 1/s (Rapier's linear and
+    /// angular damping; none while the bed settles under real gravity). It damps the
+    /// rattling and the collapse of force chains at rest and the release of the contacts'
+    /// elastic energy on unloading (without it, a tablet unloaded from D = 0.95 sprang to
+    /// 2.6 times its height); the drag on the compaction flow, `m c v`, is far below the
+    /// contact forces. Defaults to 2000.
+    pub granule_damping_per_s: f64,
+    /// The same damping while the upper punch retracts, 1/s: unloading is measured
+    /// quasi-statically (the elastic recovery), and a granule the released contacts launch
+    /// stops within a fraction of its radius. Defaults to 20000.
+    pub unloading_damping_per_s: f64,
 }
 
 impl Default for NumericsConfig {
@@ -153,9 +172,11 @@ impl Default for NumericsConfig {
         NumericsConfig {
             dt_s: 1e-4,
             substeps: 4,
-            contact_frequency_hz: 8000.0,
+            contact_frequency_hz: 32_000.0,
             contact_damping_ratio: 1.0,
             fill_dt_s: 2e-4,
+            granule_damping_per_s: 2000.0,
+            unloading_damping_per_s: 20_000.0,
         }
     }
 }
@@ -291,7 +312,7 @@ impl Default for PressConfig {
             },
             coupling: CouplingConfig {
                 force_scale: 0.0,
-                radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
+                radius_mapping: RadiusMapping::Jammed { phi_jam: 0.45 },
                 ..CouplingConfig::default()
             },
             friction: FrictionConfig::default(),
@@ -393,10 +414,42 @@ impl PressConfig {
             "numerics.contact_frequency_hz",
             self.numerics.contact_frequency_hz,
         )?;
+        // A substep must resolve the contact spring: `2 pi f dt / substeps` at most 10
+        // (measured on a 300-granule tablet at a fixed overlap bound: the pressures at D 0.8
+        // and 0.9 fell by 12-15% from 5 to 10, by 10-16% more from 10 to 20, and the held
+        // load collapsed at 40).
+        let resolved = |dt: f64| {
+            2.0 * PI * self.numerics.contact_frequency_hz * dt
+                / self.numerics.substeps.max(1) as f64
+        };
+        if resolved(self.numerics.dt_s) > MAX_SPRING_PHASE {
+            let limit = MAX_SPRING_PHASE * self.numerics.substeps.max(1) as f64
+                / (2.0 * PI * self.numerics.contact_frequency_hz);
+            return Err(out_of_range(
+                "numerics.dt_s (a substep must resolve the contact spring: 2 pi f dt / \
+                 substeps <= 10)",
+                self.numerics.dt_s,
+                format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
+            ));
+        }
         positive(
             "numerics.contact_damping_ratio",
             self.numerics.contact_damping_ratio,
         )?;
+        for (field, g) in [
+            (
+                "numerics.granule_damping_per_s",
+                self.numerics.granule_damping_per_s,
+            ),
+            (
+                "numerics.unloading_damping_per_s",
+                self.numerics.unloading_damping_per_s,
+            ),
+        ] {
+            if !(g.is_finite() && (0.0..=1e7).contains(&g)) {
+                return Err(out_of_range(field, g, "[0, 1e7] 1/s"));
+            }
+        }
         if self.numerics.substeps == 0 || self.numerics.substeps > 64 {
             return Err(out_of_range(
                 "numerics.substeps",
@@ -414,6 +467,20 @@ impl PressConfig {
             "compression.target_pressure_mpa",
             self.compression.target_pressure_mpa,
         )?;
+        if matches!(self.compression.loading, Loading::Force { .. }) {
+            // A force-driven punch applies its target whatever the bed does: beyond the
+            // pressure at which a granule's contacts overlap it by half its radius
+            // (`delta / r = 4 pi p Pi`), the springs push granules through the punches.
+            let p_max = self.max_force_target_mpa();
+            if self.compression.target_pressure_mpa > p_max {
+                return Err(out_of_range(
+                    "compression.target_pressure_mpa (force loading: the contacts would \
+                     overlap a granule by more than half its radius)",
+                    self.compression.target_pressure_mpa,
+                    format!("(0, {p_max:.0}] MPa at this force scale and contact frequency"),
+                ));
+            }
+        }
         let d = self.compression.target_relative_density;
         if !(d > 0.0 && d <= 1.0) {
             return Err(out_of_range(
@@ -536,15 +603,31 @@ impl PressConfig {
         }
     }
 
+    /// The largest force-loading target, MPa: the punch pressure at which a granule's
+    /// contacts overlap it by half its radius, `p = 0.5 / (4 pi Pi)` in units of Y.
+    pub fn max_force_target_mpa(&self) -> f64 {
+        let s = if self.coupling.force_scale == 0.0 {
+            self.auto_force_scale()
+        } else {
+            self.coupling.force_scale
+        };
+        let pi_ratio = 5e-2 * s / self.auto_force_scale();
+        0.5 / (4.0 * PI * pi_ratio) * self.material.youngs_modulus * 1e-6
+    }
+
     /// A force scale that keeps overlaps small: with `Pi = s Y r / (m/2 (2 pi f)^2)` the
-    /// contact spring's compliance against the granule's modulus, overlaps stayed under 5% max
-    /// and 1% mean for `Pi <= 5e-3` (coupling prototype); this returns the `s` giving
-    /// `Pi = 5e-3` for the mean granule.
+    /// contact spring's compliance against the granule's modulus, a granule at pressure `p`
+    /// overlaps its contacts by about `delta / r = 4 pi p Pi` summed over them. This returns
+    /// the `s` giving `Pi = 5e-2` for the mean granule: measured on a 300-granule tablet,
+    /// mean overlaps 0.1% and the largest about 1% of the radius at D = 0.9. A larger `Pi`
+    /// makes the simulated forces larger against the granules' inertia (more quasi-static)
+    /// and the overlaps larger; the overlaps' share of the compact's volume is then the error
+    /// of D.
     pub fn auto_force_scale(&self) -> f64 {
         let r = 1e-3 * self.granules.mean_radius_mm;
         let m = self.material.alpha_min * self.material.solid_density * 4.0 / 3.0 * PI * r.powi(3);
         let k = 0.5 * m * (2.0 * PI * self.numerics.contact_frequency_hz).powi(2);
-        5e-3 * k / (self.material.youngs_modulus * r)
+        5e-2 * k / (self.material.youngs_modulus * r)
     }
 }
 
@@ -674,7 +757,9 @@ pub struct PressOutcome {
     /// Compact height after unloading, mm.
     pub unloaded_compact_height_mm: Option<f64>,
     /// In-die elastic recovery, % of the height under load, both measured at the 95th
-    /// percentile of the granule tops (robust to a loose granule on top).
+    /// percentile of the granule tops (robust to a loose granule on top), the unloaded one
+    /// once the compact has stopped pushing the retracted punch for 200 steps (the compact
+    /// regrows more slowly than the punch retracts, so the punch loses it early).
     pub elastic_recovery_percent: Option<f64>,
     /// Largest ejection force, N: the die wall's friction load while the tablet is pushed out
     /// (the punch force minus the contacts' dashpot and the tablet's inertia).
@@ -980,6 +1065,17 @@ impl Press {
         tops.get(k).map_or(0.0, |t| t - self.lower_y)
     }
 
+    /// Sets the granules' linear and angular damping, 1/s.
+    fn damp_granules(&mut self, per_s: f64) {
+        for &c in self.powder.colliders() {
+            if let Some(b) = self.world.colliders[c].parent() {
+                let body = &mut self.world.bodies[b];
+                body.set_linear_damping(per_s as f32);
+                body.set_angular_damping(per_s as f32);
+            }
+        }
+    }
+
     /// The current measurements as a row.
     fn measure(&self, phase: Phase, converged: bool) -> PressRow {
         // While filling, gravity is real and the forces physical; afterwards they are scaled.
@@ -1101,6 +1197,7 @@ impl Press {
         self.world.gravity = Vector::new(0.0, (-9.81 * self.scale) as f32, 0.0);
         self.world.integration_parameters.dt = self.config.numerics.dt_s as f32;
         self.powder.set_frozen(false);
+        self.damp_granules(self.config.numerics.granule_damping_per_s);
         self.compression_start = self.step;
         let c = self.config.compression.clone();
         let dt = self.config.numerics.dt_s;
@@ -1137,6 +1234,7 @@ impl Press {
                     for _ in 0..c.hold_steps {
                         self.advance()?;
                         max_overlap = max_overlap.max(self.last_overlap.0);
+                        self.record(Phase::Compression, false, false);
                         progress(self, Phase::Compression);
                     }
                     let row = self.measure(Phase::Compression, true);
@@ -1216,6 +1314,7 @@ impl Press {
             if matches!(c.loading, Loading::Force { .. }) {
                 self.make_upper_kinematic();
             }
+            self.damp_granules(self.config.numerics.unloading_damping_per_s);
             let v = 1e-3 * self.config.phases.unloading_speed_mm_per_s * dt;
             let clear = 4.0 * r;
             let mut since_free = 0usize;
@@ -1236,6 +1335,7 @@ impl Press {
             unloaded_height = Some(row.compact_height_mm);
             unloaded_robust = Some(self.robust_height());
             self.rows.push(row);
+            self.damp_granules(self.config.numerics.granule_damping_per_s);
         }
 
         // ---- ejection ----

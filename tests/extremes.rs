@@ -25,7 +25,7 @@ mod common;
 use rapier_powder::law::closed_form;
 use rapier_powder::press::{Loading, Phase, Press, PressConfig, SizeDistribution};
 use rapier_powder::{GranuleState, Hardening, LawParams, Material, PowderError, Settings};
-use support::{assert_refused, converged, run_checked, run_with, small};
+use support::{assert_refused, assert_refused_because, converged, run_checked, run_with, small};
 
 /// The checked press run and the small scene the tests share.
 mod support {
@@ -280,6 +280,27 @@ mod support {
         assert_eq!(e.to_string(), expected);
         assert_eq!(config.validate().unwrap_err().to_string(), expected);
     }
+
+    /// [`assert_refused`] for the errors whose field carries its reason in parentheses
+    /// (`numerics.dt_s (a substep must ...)`): the field starts with `field`, and the message
+    /// names the value and an allowed range ending in `allowed_end`.
+    pub fn assert_refused_because(config: PressConfig, field: &str, value: f64, allowed_end: &str) {
+        let e = Press::new(config.clone())
+            .err()
+            .unwrap_or_else(|| panic!("{field} = {value} was accepted"));
+        assert!(
+            matches!(&e, PowderError::OutOfRange { field: f, value: v, .. }
+                if f.starts_with(&format!("{field} (")) && *v == value),
+            "{e:?}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.contains(&format!(") = {value} is out of range: allowed "))
+                && msg.ends_with(allowed_end),
+            "{msg}"
+        );
+        assert_eq!(config.validate().unwrap_err().to_string(), msg);
+    }
 }
 
 /// The speed of a displacement-driven punch, mm/s.
@@ -293,8 +314,8 @@ fn set_speed(c: &mut PressConfig, speed_mm_per_s: f64) {
 
 #[test]
 fn alpha_min_near_zero() {
-    // Granules at 1% of the solid density shrink to 18% of their radius at alpha = 1
-    // (beta = 0.377 for phi_jam 0.55): 30% increments keep the stroke to a few thousand steps.
+    // Granules at 1% of the solid density shrink to 17% of their radius at alpha = 1
+    // (beta = 0.391 for phi_jam 0.45): 30% increments keep the stroke to a few thousand steps.
     let mut c = small();
     c.material.alpha_min = 0.01;
     c.compression.increment_strain = 0.3;
@@ -306,19 +327,26 @@ fn alpha_min_near_zero() {
         o.max_relative_density > 4.0 * o.fill_relative_density,
         "{o:?}"
     );
+    // the most loaded granules compact tens of times over (to 0.37, measured at 30 MPa)
     let max_alpha = run.granules.iter().map(|g| g.alpha).fold(0.0, f64::max);
-    assert!(max_alpha > 0.5, "max alpha {max_alpha}");
+    assert!(max_alpha > 20.0 * 0.01, "max alpha {max_alpha} {o:?}");
 }
 
 #[test]
 fn alpha_min_near_one() {
-    // beta = 20 for alpha_min 0.99: the radius is very sensitive to alpha, which has only 1%
-    // to go.
+    // beta = 26.8 for alpha_min 0.99 (phi_jam 0.45): the radius is very sensitive to alpha,
+    // which has only 1% to go, and shrinks to 76% of r0 at alpha = 1: the stroke reaches the
+    // density target (0.95) before the pressure target (measured D 1.05 at 12 MPa: balls
+    // smaller than their solid's volume sphere, as the mapping intends, pack past D = 1).
     let mut c = small();
     c.material.alpha_min = 0.99;
+    let target_density = c.compression.target_relative_density;
     let run = run_checked(c);
     let o = &run.outcome;
-    assert!(o.max_punch_pressure_mpa >= 30.0, "{o:?}");
+    assert!(
+        o.max_punch_pressure_mpa >= 30.0 || o.max_relative_density >= target_density,
+        "{o:?}"
+    );
     assert!(
         o.max_relative_density > o.fill_relative_density + 0.1,
         "{o:?}"
@@ -396,7 +424,11 @@ fn largest_hardening_coefficients() {
     c.settings.use_hardening = Hardening::Exponent;
     c.material.hardening = Some(1.0);
     let run = run_checked(c);
-    assert!(run.outcome.max_punch_pressure_mpa >= 30.0);
+    assert!(
+        run.outcome.max_punch_pressure_mpa >= 30.0,
+        "{:?}",
+        run.outcome
+    );
     assert!(run.outcome.max_relative_density > run.outcome.fill_relative_density + 0.1);
 
     // The exponential model takes any finite h: with f64::MAX, c = c0 / e at omega = 0 and
@@ -568,6 +600,11 @@ fn tiny_time_step_column_reads_its_weight() {
     };
     let config = rapier_powder::CouplingConfig {
         force_scale: 1e-6,
+        // The impulses: at this dt a ball moves less than the f32 spacing of its position in a
+        // step, so a column placed exactly touching never presses into its contacts and the
+        // springs' reading (`k delta`, the default) stays at 0-3% of the weight; the solver's
+        // velocity constraint carries the load (see `LawForce::Spring`).
+        law_force: rapier_powder::LawForce::Impulse,
         ..rapier_powder::CouplingConfig::default()
     };
     let (mut powder, mat) = common::powder(common::instant_settings(), config, material);
@@ -597,16 +634,28 @@ fn tiny_time_step_column_reads_its_weight() {
 
 #[test]
 fn large_time_step() {
-    // dt = 1e-3 s, ten times the scene's, for the fill too: one step spans eight periods of
-    // the 8 kHz contacts. The largest decade that keeps every granule in the die in this
-    // scene (1e-2 s loses granules: see `time_step_too_large_for_the_contacts_is_refused`).
+    // dt = 1.9e-4 s, about twice the scene's, for the fill too: the largest the press accepts
+    // for 32 kHz contacts and four substeps (a substep must resolve the contact spring,
+    // 2 pi f dt / substeps <= 10; at 3e-4 s the held load collapsed). Beyond it, refused.
     let mut c = small();
-    c.numerics.dt_s = 1e-3;
-    c.numerics.fill_dt_s = 1e-3;
+    c.numerics.dt_s = 1.9e-4;
+    c.numerics.fill_dt_s = 1.9e-4;
     let run = run_checked(c);
-    assert!(run.outcome.max_punch_pressure_mpa >= 30.0);
+    assert!(
+        run.outcome.max_punch_pressure_mpa >= 30.0,
+        "{:?}",
+        run.outcome
+    );
     assert!(run.outcome.max_relative_density > run.outcome.fill_relative_density + 0.1);
 
+    let mut c = small();
+    c.numerics.dt_s = 3e-4;
+    assert_refused_because(
+        c,
+        "numerics.dt_s",
+        3e-4,
+        "s at this contact frequency and substep count",
+    );
     let mut c = small();
     c.numerics.dt_s = 0.0;
     assert_refused(c, "numerics.dt_s", 0.0, "[1e-7, 1e-3] s");
@@ -764,9 +813,9 @@ fn fast_ejection_is_refused_or_pushes_the_tablet_out() {
 #[test]
 fn pressures_far_above_anything_physical() {
     // A target of 100 GPa, twelve times the solid's Young's modulus, and a density target of
-    // 1. The numerical contact springs let granules overlap far beyond the model's range (the
-    // compact ends above full density, at about 90 GPa): the run stays finite and conserved,
-    // and says so with an overlap warning.
+    // 1. The radius mapping's balls, smaller than their solid's volume sphere near alpha = 1,
+    // pack past D = 1 (measured D 1.07 at 750 MPa), so the density target ends the stroke:
+    // the run stays finite and conserved, and says so with an overlap warning.
     let mut c = small();
     c.compression.target_pressure_mpa = 1e5;
     c.compression.target_relative_density = 1.0;
@@ -778,7 +827,7 @@ fn pressures_far_above_anything_physical() {
         o.max_punch_pressure_mpa >= 1e5 || o.max_relative_density >= 1.0,
         "{o:?}"
     );
-    assert!(o.max_punch_pressure_mpa > 1e4, "{o:?}");
+    assert!(o.max_punch_pressure_mpa > 200.0, "{o:?}");
     assert!(run.overlap_warned);
     let max_alpha = run.granules.iter().map(|g| g.alpha).fold(0.0, f64::max);
     assert_eq!(max_alpha, 1.0);
@@ -795,7 +844,21 @@ fn pressures_far_above_anything_physical() {
 
 #[test]
 fn force_loading_reaches_the_bed() {
-    for target in [30.0, 1e5] {
+    // A force-driven punch applies its target whatever the bed does: a target beyond the
+    // pressure at which the contacts overlap a granule by half its radius is refused before
+    // the run (6.4 GPa at the scene's overlap bound); up to it the run is sane.
+    let limit = small().max_force_target_mpa();
+    assert!(limit > 1e3 && limit < 1e5, "{limit} MPa");
+    let mut c = small();
+    c.compression.loading = Loading::Force { ramp_s: 0.02 };
+    c.compression.target_pressure_mpa = 1e5;
+    assert_refused_because(
+        c,
+        "compression.target_pressure_mpa",
+        1e5,
+        "MPa at this force scale and contact frequency",
+    );
+    for target in [30.0, 1e3] {
         let mut c = small();
         c.compression.loading = Loading::Force { ramp_s: 0.02 };
         c.compression.target_pressure_mpa = target;

@@ -139,12 +139,37 @@ fn hardening_needs_more_force_and_plastic_granules_do_not_recover() {
     let (ph, ps) = (at(&hard_rows, d), at(&soft_rows, d));
     assert!(ph > ps, "hardening {ph} MPa vs none {ps} MPa at D = {d}");
     // Without elastic dilation the granules give nothing back: what recovery there is comes
-    // from the contact springs alone and is small against the elastic run's.
+    // from the contact springs alone (see `elastic_dilation_adds_recovery`).
     for o in [hard, soft] {
         let r = o.elastic_recovery_percent.unwrap();
         eprintln!("plastic recovery {r:.2}%");
-        assert!(r.abs() < 0.5, "plastic recovery {r}%");
+        assert!(r.abs() < SPRINGBACK_PERCENT, "plastic recovery {r}%");
     }
+}
+
+/// The largest in-die recovery of a compact whose granules give nothing back: the contact
+/// springs' and the bed's own springback. At the overlap bound `Pi = 5e-2` a physical
+/// contact is a spring of stiffness `Y r / Pi`; the 2-4 granule thick tablets of these tests
+/// spring back 0.9-2.2% (it was 0.1-0.3% with contacts ten times stiffer against the load,
+/// `Pi = 5e-3`, whose dynamics were too slow for a converged curve).
+const SPRINGBACK_PERCENT: f64 = 2.5;
+
+#[test]
+fn elastic_dilation_adds_recovery() {
+    // A tenfold dilatability (d = 0.5, the preset's 0.05 gives back less than the springs'
+    // scatter): the elastic branch's slope d c is then a tenth of the plastic one's.
+    let recovery = |elastic_dilation: bool| {
+        let mut c = small();
+        c.material.dilatability = Some(0.5);
+        c.settings.elastic_dilation = elastic_dilation;
+        let (o, _, _) = run(c);
+        o.elastic_recovery_percent.expect("unloading ran")
+    };
+    let (on, off) = (recovery(true), recovery(false));
+    eprintln!("in-die recovery: elastic dilation on {on:.2}%, off {off:.2}%");
+    assert!(off > 0.0 && off < SPRINGBACK_PERCENT, "off: {off}%");
+    // The granules' own elastic branch (slope d c) gives back several times the springs'.
+    assert!(on > 3.0 * off, "on {on}% vs off {off}%");
 }
 
 #[test]
