@@ -414,24 +414,6 @@ impl PressConfig {
             "numerics.contact_frequency_hz",
             self.numerics.contact_frequency_hz,
         )?;
-        // A substep must resolve the contact spring: `2 pi f dt / substeps` at most 10
-        // (measured on a 300-granule tablet at a fixed overlap bound: the pressures at D 0.8
-        // and 0.9 fell by 12-15% from 5 to 10, by 10-16% more from 10 to 20, and the held
-        // load collapsed at 40).
-        let resolved = |dt: f64| {
-            2.0 * PI * self.numerics.contact_frequency_hz * dt
-                / self.numerics.substeps.max(1) as f64
-        };
-        if resolved(self.numerics.dt_s) > MAX_SPRING_PHASE {
-            let limit = MAX_SPRING_PHASE * self.numerics.substeps.max(1) as f64
-                / (2.0 * PI * self.numerics.contact_frequency_hz);
-            return Err(out_of_range(
-                "numerics.dt_s (a substep must resolve the contact spring: 2 pi f dt / \
-                 substeps <= 10)",
-                self.numerics.dt_s,
-                format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
-            ));
-        }
         positive(
             "numerics.contact_damping_ratio",
             self.numerics.contact_damping_ratio,
@@ -455,6 +437,24 @@ impl PressConfig {
                 "numerics.substeps",
                 self.numerics.substeps as f64,
                 "[1, 64]",
+            ));
+        }
+        // A substep must resolve the contact spring: `2 pi f dt / substeps` at most 10
+        // (measured on a 300-granule tablet at a fixed overlap bound: the pressures at D 0.8
+        // and 0.9 fell by 12-15% from 5 to 10, by 10-16% more from 10 to 20, and the held
+        // load collapsed at 40).
+        let resolved = |dt: f64| {
+            2.0 * PI * self.numerics.contact_frequency_hz * dt
+                / self.numerics.substeps.max(1) as f64
+        };
+        if resolved(self.numerics.dt_s) > MAX_SPRING_PHASE {
+            let limit = MAX_SPRING_PHASE * self.numerics.substeps.max(1) as f64
+                / (2.0 * PI * self.numerics.contact_frequency_hz);
+            return Err(out_of_range(
+                "numerics.dt_s (a substep must resolve the contact spring: 2 pi f dt / \
+                 substeps <= 10)",
+                self.numerics.dt_s,
+                format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
             ));
         }
         match self.compression.loading {
