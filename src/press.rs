@@ -53,7 +53,7 @@ use crate::error::PowderError;
 
 /// The largest `2 pi f dt / substeps` the press accepts for compression (see
 /// [`NumericsConfig::contact_frequency_hz`]).
-const MAX_SPRING_PHASE: f64 = 10.0;
+const MAX_SPRING_PHASE: f64 = 12.0;
 
 /// Granule sizes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -439,7 +439,7 @@ impl PressConfig {
                 "[1, 64]",
             ));
         }
-        // A substep must resolve the contact spring: `2 pi f dt / substeps` at most 10
+        // A substep must resolve the contact spring: `2 pi f dt / substeps` at most 12
         // (measured on a 300-granule tablet at a fixed overlap bound: the pressures at D 0.8
         // and 0.9 fell by 12-15% from 5 to 10, by 10-16% more from 10 to 20, and the held
         // load collapsed at 40).
@@ -452,7 +452,7 @@ impl PressConfig {
                 / (2.0 * PI * self.numerics.contact_frequency_hz);
             return Err(out_of_range(
                 "numerics.dt_s (a substep must resolve the contact spring: 2 pi f dt / \
-                 substeps <= 10)",
+                 substeps <= 12)",
                 self.numerics.dt_s,
                 format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
             ));

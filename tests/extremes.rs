@@ -634,12 +634,13 @@ fn tiny_time_step_column_reads_its_weight() {
 
 #[test]
 fn large_time_step() {
-    // dt = 1.9e-4 s, about twice the scene's, for the fill too: the largest the press accepts
-    // for 32 kHz contacts and four substeps (a substep must resolve the contact spring,
-    // 2 pi f dt / substeps <= 10; at 3e-4 s the held load collapsed). Beyond it, refused.
+    // dt = 2.3e-4 s, about twice the scene's, for the fill too: near the largest the press
+    // accepts for 32 kHz contacts and four substeps (a substep must resolve the contact
+    // spring, 2 pi f dt / substeps <= 12; at 3e-4 s the held load collapsed). Beyond it,
+    // refused.
     let mut c = small();
-    c.numerics.dt_s = 1.9e-4;
-    c.numerics.fill_dt_s = 1.9e-4;
+    c.numerics.dt_s = 2.3e-4;
+    c.numerics.fill_dt_s = 2.3e-4;
     let run = run_checked(c);
     assert!(
         run.outcome.max_punch_pressure_mpa >= 30.0,
