@@ -45,6 +45,13 @@
 //! exactly what the springs carry after the shrink, and a moving contact's dashpot force,
 //! which says how fast the bed is squeezed and not how hard, never compacts a granule.
 //!
+//! # Where the coupling departs from `MODEL.md`
+//!
+//! | `MODEL.md` | the coupling | why |
+//! |---|---|---|
+//! | "forces come from the contact impulses of the step divided by dt" | by default the contact springs' elastic force `k_ij delta_ij` ([`LawForce::Spring`]); the impulses with [`LawForce::Impulse`] | the two agree at rest (the resting column reads its weight either way); while the bed is squeezed the impulse carries the dashpot's share, and the rate-independent law then compacted granules under it (20% less punch pressure at D 0.8 and 0.9 on a 300-granule tablet) |
+//! | `F_ij` from walls and punches | the same spring reading against a fixed or kinematic body (`m_eff` = the granule's mass) | one reading for every contact |
+//!
 //! # Stiffness scale
 //!
 //! Rapier's contact stiffness comes from mass and natural frequency, not from a modulus.
