@@ -12,7 +12,7 @@
 //! The first two are not met yet and are ignored (`cargo test --release --test convergence
 //! -- --ignored` runs them, about two minutes). Measured means at D 0.8 / 0.9 on the default
 //! scene's settings (20 mm/s, 32 kHz contacts, overlap bound 5e-2): travel halved +6.5% /
-//! -2.8%, stiffness doubled -6.3% / -9.0%, time step halved -1.7% / -2.6%. Stiffer contacts
+//! -2.8%, stiffness doubled -6.4% / -9.0%, time step halved -1.7% / -2.6%. Stiffer contacts
 //! at the same dt (64 and 128 kHz) pass the first two checks but move the curve by 20-35%
 //! and fail the third: their springs are not resolved by a substep.
 #![cfg(feature = "report")]
@@ -114,6 +114,12 @@ fn base() -> [f64; 2] {
 }
 
 fn assert_within_5_percent(what: &str, base: [f64; 2], other: [f64; 2]) {
+    let changes: Vec<String> = base
+        .iter()
+        .zip(other)
+        .map(|(b, o)| format!("{:+.1}%", 100.0 * (o - b) / b))
+        .collect();
+    eprintln!("{what}: P at D 0.8 / 0.9 {base:.1?} -> {other:.1?} MPa ({changes:?})");
     for ((d, b), o) in DENSITIES.iter().zip(base).zip(other) {
         let change = (o - b) / b;
         assert!(
@@ -134,7 +140,7 @@ fn halving_the_travel_per_step_moves_the_curve_by_less_than_5_percent() {
 }
 
 #[test]
-#[ignore = "not met: contact stiffness doubled moves P at D 0.8 / 0.9 by -6.3% / -9.0%"]
+#[ignore = "not met: contact stiffness doubled moves P at D 0.8 / 0.9 by -6.4% / -9.0%"]
 fn doubling_the_contact_stiffness_moves_the_curve_by_less_than_5_percent() {
     let stiff = mean_pressures(stiffness_doubled);
     assert_within_5_percent("contact stiffness doubled", base(), stiff);
