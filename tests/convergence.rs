@@ -4,17 +4,18 @@
 //! step is halved at the same travel per step.
 //!
 //! What is compared: the held (converged) points of the stop-and-go loading, through one fit
-//! of `ln P` against `D` over `0.70 <= D <= 0.95` ([`pressure_at_density`]), averaged over two
-//! fills (granule seeds 1 and 2). On 300 granules single held points scatter by about 10%
-//! (force chains forming and giving way) and the fitted pressure by 3-5% from one fill to the
-//! next, so one fill cannot resolve 5%.
+//! of `ln P` against `D` over `0.70 <= D <= 0.95` ([`pressure_at_density`]), averaged over four
+//! fills (granule seeds 1 to 4; `CONVERGENCE_FILLS=n` sets another count). On 300 granules
+//! single held points scatter by about 10% (force chains forming and giving way) and the
+//! fitted pressure by 3-5% from one fill to the next, so one fill cannot resolve 5%.
 //!
-//! The first two are not met yet and are ignored (`cargo test --release --test convergence
-//! -- --ignored` runs them, about two minutes). Measured means at D 0.8 / 0.9 on the default
-//! scene's settings (20 mm/s, 32 kHz contacts, overlap bound 5e-2): travel halved +6.5% /
-//! -2.8%, stiffness doubled -6.4% / -9.0%, time step halved -1.7% / -2.6%. Stiffer contacts
-//! at the same dt (64 and 128 kHz) pass the first two checks but move the curve by 20-35%
-//! and fail the third: their springs are not resolved by a substep.
+//! Measured means at D 0.8 / 0.9 on the default scene's settings (20 mm/s, 32 kHz contacts,
+//! overlap bound 5e-2), four fills: travel halved +4.2% / +2.8%, time step halved -0.9% /
+//! +2.8% (both run in CI, about three minutes); stiffness doubled -8.2% / -4.9%, not met and
+//! ignored (`cargo test --release --test convergence -- --include-ignored`). With two fills
+//! the travel check read +6.5% / -2.8%. Stiffer contacts at the same dt (64 and 128 kHz) pass
+//! the first two checks while moving the curve by 20-35% and fail the time-step check: their
+//! springs are not resolved by a substep.
 #![cfg(feature = "report")]
 
 use std::sync::OnceLock;
@@ -24,7 +25,15 @@ use rapier_powder::report::fits::pressure_at_density;
 
 const DENSITIES: [f64; 2] = [0.8, 0.9];
 const RANGE: (f64, f64) = (0.70, 0.95);
-const SEEDS: [u64; 2] = [1, 2];
+/// The fills averaged: granule seeds 1 to `CONVERGENCE_FILLS` (default 4).
+fn seeds() -> Vec<u64> {
+    let n = std::env::var("CONVERGENCE_FILLS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .filter(|&n| n >= 1)
+        .unwrap_or(4);
+    (1..=n).collect()
+}
 
 /// The default scene on 300 granules in a 5 mm bore, loaded to 250 MPa or D = 0.96.
 fn small(seed: u64) -> PressConfig {
@@ -78,23 +87,26 @@ fn pressures(config: PressConfig) -> [f64; 2] {
     })
 }
 
-/// The mean over [`SEEDS`] of [`pressures`] for the scene `change` makes, the fills run on
-/// two threads.
+/// The mean over [`seeds`] of [`pressures`] for the scene `change` makes, two fills at a
+/// time.
 fn mean_pressures(change: impl Fn(&mut PressConfig) + Sync) -> [f64; 2] {
-    let per_seed: Vec<[f64; 2]> = std::thread::scope(|s| {
-        let handles: Vec<_> = SEEDS
-            .iter()
-            .map(|&seed| {
-                let change = &change;
-                s.spawn(move || {
-                    let mut c = small(seed);
-                    change(&mut c);
-                    pressures(c)
+    let mut per_seed: Vec<[f64; 2]> = Vec::new();
+    for pair in seeds().chunks(2) {
+        std::thread::scope(|s| {
+            let handles: Vec<_> = pair
+                .iter()
+                .map(|&seed| {
+                    let change = &change;
+                    s.spawn(move || {
+                        let mut c = small(seed);
+                        change(&mut c);
+                        pressures(c)
+                    })
                 })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
+                .collect();
+            per_seed.extend(handles.into_iter().map(|h| h.join().unwrap()));
+        });
+    }
     [0, 1].map(|i| per_seed.iter().map(|p| p[i]).sum::<f64>() / per_seed.len() as f64)
 }
 
@@ -133,14 +145,13 @@ fn assert_within_5_percent(what: &str, base: [f64; 2], other: [f64; 2]) {
 }
 
 #[test]
-#[ignore = "not met: travel per step halved moves P at D 0.8 by +6.5% (2 fills, 20 mm/s)"]
 fn halving_the_travel_per_step_moves_the_curve_by_less_than_5_percent() {
     let half = mean_pressures(|c| travel(c, 0.5));
     assert_within_5_percent("travel per step halved", base(), half);
 }
 
 #[test]
-#[ignore = "not met: contact stiffness doubled moves P at D 0.8 / 0.9 by -6.4% / -9.0%"]
+#[ignore = "not met: contact stiffness doubled moves P at D 0.8 / 0.9 by -8.2% / -4.9% (4 fills)"]
 fn doubling_the_contact_stiffness_moves_the_curve_by_less_than_5_percent() {
     let stiff = mean_pressures(stiffness_doubled);
     assert_within_5_percent("contact stiffness doubled", base(), stiff);
