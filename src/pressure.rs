@@ -26,9 +26,9 @@
 //! the bed is squeezed `F_ij` also carries the dashpot's share, which grows with the squeeze
 //! rate. The law is rate independent, so it reads `S_ij` by default: fed `F_ij` instead, the
 //! granules compact under the dashpot's share too, and on a 300-granule tablet pressed at
-//! 40 mm/s the held punch pressure at D = 0.8 and 0.9 came out 20% lower. `K_i` is what the granule's own shrink `dr` relieves: each contact
-//! loses `k_ij dr`, twice that when the neighbour is a granule that shrinks alike in the
-//! same step.
+//! 40 mm/s the held punch pressure at D = 0.8 and 0.9 came out 20% lower. `K_i` is what the
+//! granule's own shrink `dr` relieves: each contact loses `k_ij dr`, twice that when the
+//! neighbour is a granule that shrinks alike in the same step.
 //!
 //! ## Reading only the pairs that can touch
 //!
