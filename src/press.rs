@@ -51,6 +51,10 @@ use crate::config::{Material, Settings, out_of_range, positive};
 use crate::coupling::{CouplingConfig, MaterialId, PowderPipeline, RadiusMapping};
 use crate::error::PowderError;
 
+/// The overlap bound `Pi = s Y r / k` the automatic force scale sets (see
+/// [`PressConfig::auto_force_scale`]).
+const OVERLAP_BOUND: f64 = 5e-2;
+
 /// The largest `2 pi f dt / substeps` the press accepts for compression (see
 /// [`NumericsConfig::contact_frequency_hz`]).
 const MAX_SPRING_PHASE: f64 = 12.0;
@@ -611,7 +615,7 @@ impl PressConfig {
         } else {
             self.coupling.force_scale
         };
-        let pi_ratio = 5e-2 * s / self.auto_force_scale();
+        let pi_ratio = OVERLAP_BOUND * s / self.auto_force_scale();
         0.5 / (4.0 * PI * pi_ratio) * self.material.youngs_modulus * 1e-6
     }
 
@@ -627,7 +631,7 @@ impl PressConfig {
         let r = 1e-3 * self.granules.mean_radius_mm;
         let m = self.material.alpha_min * self.material.solid_density * 4.0 / 3.0 * PI * r.powi(3);
         let k = 0.5 * m * (2.0 * PI * self.numerics.contact_frequency_hz).powi(2);
-        5e-2 * k / (self.material.youngs_modulus * r)
+        OVERLAP_BOUND * k / (self.material.youngs_modulus * r)
     }
 }
 
