@@ -447,13 +447,11 @@ impl PressConfig {
         // (measured on a 300-granule tablet at a fixed overlap bound: the pressures at D 0.8
         // and 0.9 fell by 12-15% from 5 to 10, by 10-16% more from 10 to 20, and the held
         // load collapsed at 40).
-        let resolved = |dt: f64| {
-            2.0 * PI * self.numerics.contact_frequency_hz * dt
-                / self.numerics.substeps.max(1) as f64
-        };
-        if resolved(self.numerics.dt_s) > MAX_SPRING_PHASE {
-            let limit = MAX_SPRING_PHASE * self.numerics.substeps.max(1) as f64
-                / (2.0 * PI * self.numerics.contact_frequency_hz);
+        // (substeps >= 1 and f > 0 are checked above.)
+        let omega = 2.0 * PI * self.numerics.contact_frequency_hz;
+        let substeps = self.numerics.substeps as f64;
+        if omega * self.numerics.dt_s / substeps > MAX_SPRING_PHASE {
+            let limit = MAX_SPRING_PHASE * substeps / omega;
             return Err(out_of_range(
                 "numerics.dt_s (a substep must resolve the contact spring: 2 pi f dt / \
                  substeps <= 12)",
