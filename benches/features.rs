@@ -38,6 +38,7 @@
 //! of each routine), its ratio to all off (for `coupled` the law alone on the same granules;
 //! for `plugin_rm` the explicit plugin with all off), and its ratio to the block's first row.
 //! The law blocks end with all off once more, to show drift (other load on the machine).
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 
 use std::hint::black_box;
 use std::sync::Mutex;
@@ -55,7 +56,7 @@ use rapier_powder::{
 /// Time step, s (the plugin scene's).
 const DT: f64 = 5e-4;
 /// Granule radius, m.
-const R: f32 = 0.01;
+const R: Real = 0.01;
 /// The numerical modulus `s Y`, Pa (`force_scale` 1e-4 of 8 GPa).
 const MODULUS: f64 = 1e-4 * 8e9;
 /// Peak dimensionless pressure of the path.
@@ -63,7 +64,7 @@ const P_PEAK: f64 = 0.005;
 /// Relief stiffness of a granule, N/m (a per-granule factor in [0.75, 1.25] applies).
 const STIFFNESS: f64 = 1.2e5;
 /// Plugin scene: punch travel per step.
-const SPEED: f32 = 0.002 * R;
+const SPEED: Real = 0.002 * R;
 /// Plugin scene: floor force taken for a bed jammed from punch to floor, N.
 const JAM_FORCE: f64 = 0.5;
 
@@ -407,7 +408,7 @@ struct Press {
     world: PhysicsWorld,
     powder: PowderPipeline,
     bed: BoxBedHandles,
-    y: f32,
+    y: Real,
     steps: usize,
     resized: usize,
 }
@@ -434,7 +435,7 @@ impl Press {
         .build(&mut world, &mut powder, id)
         .expect("bed");
         // The punch just above the top layer, as in benches/plugin.rs.
-        let y = R * (2.05 * size.layers as f32 - 0.05) + 0.505 * R;
+        let y = R * (2.05 * size.layers as Real - 0.05) + 0.505 * R;
         let punch = &mut world.bodies[bed.punch_body];
         punch.set_translation(Vector::new(0.0, y, 0.0), true);
         punch.set_next_kinematic_translation(Vector::new(0.0, y, 0.0));

@@ -27,6 +27,7 @@
 //! `PLUGIN_BENCH_LENGTH_UNIT=1` overrides the world's `length_unit` (an experiment knob, not
 //! the benchmarked configuration). Without `--bench` (`cargo test --benches`) one small
 //! scene of each part runs briefly.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 
 use std::time::{Duration, Instant};
 
@@ -36,9 +37,9 @@ use rapier_powder::scene::{BoxBed, BoxBedHandles, compaction_world};
 use rapier_powder::{CouplingConfig, Material, PowderPipeline, RadiusMapping, Settings};
 
 /// Granule radius, m.
-const R: f32 = 0.01;
+const R: Real = 0.01;
 /// Punch travel per step while compacting.
-const SPEED: f32 = 0.002 * R;
+const SPEED: Real = 0.002 * R;
 /// Force on the floor, N, taken for a bed jammed from punch to floor.
 const JAM_FORCE: f64 = 0.5;
 /// Steps with the punch stopped before the at-rest measurement.
@@ -162,9 +163,9 @@ struct Press {
     bed: BoxBedHandles,
     alpha_min: f64,
     /// Punch height, m.
-    y: f32,
+    y: Real,
     /// Punch travel per step, m (0: held).
-    speed: f32,
+    speed: Real,
     /// Steps taken so far.
     steps: usize,
     /// Resized colliders and steps since the last `take_resized` (pipeline 0).
@@ -210,7 +211,7 @@ impl Press {
         }
         // Start the punch just above the top layer: the scene leaves 1.55 radii between them,
         // and the approach would only cost steps.
-        let top_of_bed = R * (2.05 * size.layers as f32 - 0.05);
+        let top_of_bed = R * (2.05 * size.layers as Real - 0.05);
         let y = top_of_bed + 0.005 * R + 0.5 * R;
         let punch = &mut world.bodies[bed.punch_body];
         punch.set_translation(Vector::new(0.0, y, 0.0), true);

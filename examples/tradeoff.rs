@@ -503,11 +503,16 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
-    notes.push(
-        "f32 vs f64 Rapier: not available in this crate yet (it builds on rapier3d, f32); \
-         no variant"
-            .into(),
-    );
+    notes.push(format!(
+        "f32 vs f64 Rapier: this table is {}; precision is a build feature, so the other \
+         table comes from another build (`--no-default-features --features f64,report` for \
+         f64; README compares both)",
+        if cfg!(feature = "f64") {
+            "f64 (rapier3d-f64)"
+        } else {
+            "f32 (rapier3d)"
+        }
+    ));
     notes.push(format!(
         "serial vs rayon: coupling.parallel_threshold switches the law only (the gather and \
          Rapier stay serial); the scene's {} granules are below the default threshold of \

@@ -64,9 +64,9 @@
 
 use rayon::prelude::*;
 
-use rapier3d::geometry::{ColliderHandle, ColliderSet, NarrowPhase, ShapeType, SharedShape};
-use rapier3d::math::Vector;
-use rapier3d::prelude::{IntegrationParameters, PhysicsWorld, RigidBodySet};
+use crate::rapier::geometry::{ColliderHandle, ColliderSet, NarrowPhase, ShapeType, SharedShape};
+use crate::rapier::math::{Real, Vector};
+use crate::rapier::prelude::{IntegrationParameters, PhysicsWorld, RigidBodySet};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Material, Settings};
@@ -326,12 +326,12 @@ pub struct PowderPipeline {
     stiffness: Vec<f64>,
     p_this: Vec<f64>,
     /// World centre of each granule collider at the last update, m (the gather's skip test).
-    centre: Vec<[f32; 3]>,
+    centre: Vec<[Real; 3]>,
     /// How far each granule moved in the last step, m (infinite before its first update).
-    motion: Vec<f32>,
+    motion: Vec<Real>,
     /// Each granule's share of the distance within which a pair may hold solver contacts,
     /// m (infinite for non-balls and new granules: never skipped).
-    reach: Vec<f32>,
+    reach: Vec<Real>,
     /// The gather's pair list, kept to reuse its allocation.
     candidates: Vec<[u32; 3]>,
     boundary: Vec<BoundaryForce>,
@@ -464,7 +464,7 @@ impl PowderPipeline {
         }
         let volume = 4.0 / 3.0 * std::f64::consts::PI * r0.powi(3);
         let mass = entry.material.alpha_min * entry.material.solid_density * volume;
-        co.set_mass(mass as f32);
+        co.set_mass(mass as Real);
         if let Some(rb) = bodies.get_mut(parent) {
             rb.wake_up(true);
         }
@@ -481,9 +481,9 @@ impl PowderPipeline {
         self.force.push(0.0);
         self.stiffness.push(0.0);
         self.p_this.push(0.0);
-        self.centre.push([f32::NAN; 3]);
-        self.motion.push(f32::INFINITY);
-        self.reach.push(f32::INFINITY);
+        self.centre.push([Real::NAN; 3]);
+        self.motion.push(Real::INFINITY);
+        self.reach.push(Real::INFINITY);
         Ok(i)
     }
 
@@ -614,13 +614,13 @@ impl PowderPipeline {
                 ((c[0] - old[0]).powi(2) + (c[1] - old[1]).powi(2) + (c[2] - old[2]).powi(2))
                     .sqrt();
             // NaN (first update) compares false: such a granule is never skipped.
-            let moved = if moved >= 0.0 { moved } else { f32::INFINITY };
+            let moved = if moved >= 0.0 { moved } else { Real::INFINITY };
             let recent = moved.max(self.motion[i]);
             self.centre[i] = c;
             self.motion[i] = moved;
             self.reach[i] = match self.shape[i] {
                 ShapeKind::Ball => co.contact_skin() + 2.0 * recent,
-                ShapeKind::Scaled(_) => f32::INFINITY,
+                ShapeKind::Scaled(_) => Real::INFINITY,
             };
         }
         all_present
@@ -691,11 +691,11 @@ impl PowderPipeline {
             match &self.shape[i] {
                 ShapeKind::Ball => {
                     if let Some(ball) = co.shape_mut().as_ball_mut() {
-                        ball.radius = r_new as f32;
+                        ball.radius = r_new as Real;
                     }
                 }
                 ShapeKind::Scaled(base) => {
-                    if let Some(shape) = scaled_shape(base, (r_new / self.r0[i]) as f32) {
+                    if let Some(shape) = scaled_shape(base, (r_new / self.r0[i]) as Real) {
                         co.set_shape(shape);
                     }
                 }
@@ -822,7 +822,7 @@ pub fn effective_radius(r0: f64, alpha_min: f64, alpha: f64, beta: f64) -> f64 {
 }
 
 /// A shape at registration scaled uniformly by `factor`.
-fn scaled_shape(base: &SharedShape, factor: f32) -> Option<SharedShape> {
+fn scaled_shape(base: &SharedShape, factor: Real) -> Option<SharedShape> {
     let s = base.as_ref();
     if let Some(c) = s.as_cuboid() {
         return Some(SharedShape::cuboid(
@@ -968,7 +968,7 @@ mod tests {
     /// a fast punch, gives bit-identical forces and stiffnesses with and without skipping.
     #[test]
     fn skipping_pairs_apart_changes_no_sum() {
-        let r = 0.01f32;
+        let r: Real = 0.01;
         let mut world = compaction_world(5e-4, 400.0, 20.0, 2.0 * r);
         let config = CouplingConfig {
             force_scale: 1e-3,

@@ -43,6 +43,8 @@
 //! # Ok::<(), rapier_powder::PowderError>(())
 //! ```
 #![warn(missing_docs)]
+// With `f64`, Rapier's `Real` is `f64` and the casts to it are no-ops.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 
 pub mod config;
 pub mod coupling;
@@ -63,9 +65,19 @@ pub use error::{FixCommandError, PowderError};
 pub use law::{GranuleState, LawParams, PressureVector};
 pub use pressure::LawForce;
 
-/// The Rapier version this crate is built against (rapier3d 0.36), re-exported so users and
-/// the crate share one copy; `rapier::na` is its nalgebra.
+#[cfg(not(any(feature = "f32", feature = "f64")))]
+compile_error!("rapier-powder needs Rapier's precision: the `f32` feature (default) or `f64`");
+
+/// The Rapier this crate is built against (rapier3d 0.36, or rapier3d-f64 0.36 with the `f64`
+/// feature), re-exported so users and the crate share one copy; `rapier::na` is its nalgebra
+/// and `rapier::math::Real` its scalar.
+#[cfg(not(feature = "f64"))]
 pub use rapier3d as rapier;
+/// The Rapier this crate is built against (rapier3d 0.36, or rapier3d-f64 0.36 with the `f64`
+/// feature), re-exported so users and the crate share one copy; `rapier::na` is its nalgebra
+/// and `rapier::math::Real` its scalar.
+#[cfg(feature = "f64")]
+pub use rapier3d_f64 as rapier;
 
 /// The names most programs need.
 pub mod prelude {

@@ -44,7 +44,7 @@
 
 use std::f64::consts::PI;
 
-use rapier3d::prelude::*;
+use crate::rapier::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Material, Settings, out_of_range, positive};
@@ -810,16 +810,16 @@ impl Press {
         let n = &config.numerics;
         let mut world = PhysicsWorld::default();
         let ip = &mut world.integration_parameters;
-        ip.dt = n.fill_dt_s as f32;
-        ip.length_unit = (2e-3 * config.granules.mean_radius_mm) as f32;
+        ip.dt = n.fill_dt_s as Real;
+        ip.length_unit = (2e-3 * config.granules.mean_radius_mm) as Real;
         ip.num_solver_iterations = n.substeps;
         ip.contact_softness = SpringCoefficients::new(
-            n.contact_frequency_hz as f32,
-            n.contact_damping_ratio as f32,
+            n.contact_frequency_hz as Real,
+            n.contact_damping_ratio as Real,
         );
         ip.static_contact_softness = SpringCoefficients::new(
-            2.0 * n.contact_frequency_hz as f32,
-            n.contact_damping_ratio as f32,
+            2.0 * n.contact_frequency_hz as Real,
+            n.contact_damping_ratio as Real,
         );
         ip.normalized_max_corrective_velocity = 1000.0;
         world.gravity = Vector::new(0.0, -9.81, 0.0);
@@ -829,7 +829,7 @@ impl Press {
         let bore_area = segments as f64 * bore_radius.powi(2) * (PI / segments as f64).tan();
         let height = 1e-3 * config.die.height_mm;
 
-        let wall_mu = config.friction.granule_wall as f32;
+        let wall_mu = config.friction.granule_wall as Real;
         // The wall's combine rule outranks the granules' Average, so granule-wall friction is
         // exactly `granule_wall`: Min when it is below the granule friction, Max above.
         let wall_rule = if config.friction.granule_wall <= config.friction.granule_granule {
@@ -847,15 +847,15 @@ impl Press {
             let (_, h) = world.insert(
                 RigidBodyBuilder::fixed()
                     .translation(Vector::new(
-                        (centre * c) as f32,
-                        (0.5 * height) as f32,
-                        (centre * s) as f32,
+                        (centre * c) as Real,
+                        (0.5 * height) as Real,
+                        (centre * s) as Real,
                     ))
-                    .rotation(Vector::new(0.0, -theta as f32, 0.0)),
+                    .rotation(Vector::new(0.0, -theta as Real, 0.0)),
                 ColliderBuilder::cuboid(
-                    (0.5 * thickness) as f32,
-                    (0.5 * height) as f32,
-                    half_width as f32,
+                    (0.5 * thickness) as Real,
+                    (0.5 * height) as Real,
+                    half_width as Real,
                 )
                 .friction(wall_mu)
                 .friction_combine_rule(wall_rule)
@@ -863,8 +863,8 @@ impl Press {
             );
             staves.push((h, [c, s]));
         }
-        let punch_r = (bore_radius * 0.995) as f32;
-        let punch_half = (0.5 * thickness) as f32;
+        let punch_r = (bore_radius * 0.995) as Real;
+        let punch_half = (0.5 * thickness) as Real;
         let (lower_body, lower) = world.insert(
             RigidBodyBuilder::kinematic_position_based().translation(Vector::new(
                 0.0,
@@ -880,7 +880,7 @@ impl Press {
         let (upper_body, upper) = world.insert(
             RigidBodyBuilder::kinematic_position_based().translation(Vector::new(
                 0.0,
-                (upper_start as f32) + punch_half,
+                (upper_start as Real) + punch_half,
                 0.0,
             )),
             ColliderBuilder::cylinder(punch_half, punch_r)
@@ -949,13 +949,13 @@ impl Press {
                 }
             }
         }
-        let mu = config.friction.granule_granule as f32;
+        let mu = config.friction.granule_granule as Real;
         for &(p, r) in &placed {
             let (_, c) = world.insert(
                 RigidBodyBuilder::dynamic()
-                    .translation(Vector::new(p[0] as f32, p[1] as f32, p[2] as f32))
+                    .translation(Vector::new(p[0] as Real, p[1] as Real, p[2] as Real))
                     .can_sleep(false),
-                ColliderBuilder::ball(r as f32)
+                ColliderBuilder::ball(r as Real)
                     .friction(mu)
                     .restitution(0.0),
             );
@@ -1021,12 +1021,12 @@ impl Press {
             .map_or(0.0, |c| c.half_height) as f64;
         self.world.bodies[self.parts.lower_body].set_next_kinematic_translation(Vector::new(
             0.0,
-            (self.lower_y - half) as f32,
+            (self.lower_y - half) as Real,
             0.0,
         ));
         self.world.bodies[self.parts.upper_body].set_next_kinematic_translation(Vector::new(
             0.0,
-            (self.upper_y + half) as f32,
+            (self.upper_y + half) as Real,
             0.0,
         ));
     }
@@ -1072,8 +1072,8 @@ impl Press {
         for &c in self.powder.colliders() {
             if let Some(b) = self.world.colliders[c].parent() {
                 let body = &mut self.world.bodies[b];
-                body.set_linear_damping(per_s as f32);
-                body.set_angular_damping(per_s as f32);
+                body.set_linear_damping(per_s as Real);
+                body.set_angular_damping(per_s as Real);
             }
         }
     }
@@ -1196,8 +1196,8 @@ impl Press {
         self.record(Phase::Fill, true, true);
 
         // ---- compression: gravity scaled with the forces, the law thawed ----
-        self.world.gravity = Vector::new(0.0, (-9.81 * self.scale) as f32, 0.0);
-        self.world.integration_parameters.dt = self.config.numerics.dt_s as f32;
+        self.world.gravity = Vector::new(0.0, (-9.81 * self.scale) as Real, 0.0);
+        self.world.integration_parameters.dt = self.config.numerics.dt_s as Real;
         self.powder.set_frozen(false);
         self.damp_granules(self.config.numerics.granule_damping_per_s);
         self.compression_start = self.step;
@@ -1259,7 +1259,7 @@ impl Press {
                     .as_cylinder()
                     .map_or(0.0, |c| c.half_height);
                 let b = &mut self.world.bodies[self.parts.upper_body];
-                b.set_translation(Vector::new(0.0, self.upper_y as f32 + half, 0.0), true);
+                b.set_translation(Vector::new(0.0, self.upper_y as Real + half, 0.0), true);
                 b.set_linvel(Vector::ZERO, true);
                 self.make_upper_dynamic(c.target_pressure_mpa, ramp_s);
                 let ramp_steps = (ramp_s / dt).ceil() as usize;
@@ -1438,8 +1438,8 @@ impl Press {
         b.set_gravity_scale(0.0, true);
         b.set_enabled_rotations(false, false, false, true);
         b.set_enabled_translations(false, true, false, true);
-        b.set_additional_mass(m as f32, true);
-        b.set_linear_damping(damping as f32);
+        b.set_additional_mass(m as Real, true);
+        b.set_linear_damping(damping as Real);
     }
 
     fn make_upper_kinematic(&mut self) {
@@ -1453,7 +1453,7 @@ impl Press {
         let f = pressure_mpa * 1e6 * self.bore_area * self.scale;
         let b = &mut self.world.bodies[self.parts.upper_body];
         b.reset_forces(true);
-        b.add_force(Vector::new(0.0, -f as f32, 0.0), true);
+        b.add_force(Vector::new(0.0, -f as Real, 0.0), true);
     }
 
     /// Positions, radii, alpha and pressure of every granule (for VTK snapshots).

@@ -52,9 +52,9 @@
 //! The overlap of two balls is `r_i + r_j - |c_i - c_j|`; other pairs take it from the solver
 //! contact points.
 
-use rapier3d::geometry::{ColliderHandle, ColliderSet, ContactPair, NarrowPhase};
-use rapier3d::math::Vector;
-use rapier3d::prelude::{FrictionModel, IntegrationParameters, RigidBodySet};
+use crate::rapier::geometry::{ColliderHandle, ColliderSet, ContactPair, NarrowPhase};
+use crate::rapier::math::{Real, Vector};
+use crate::rapier::prelude::{FrictionModel, IntegrationParameters, RigidBodySet};
 use serde::{Deserialize, Serialize};
 
 /// Which normal force of a contact the law reads.
@@ -138,9 +138,9 @@ pub(crate) struct GranuleView<'a> {
     pub(crate) mass: &'a [f64],
     pub(crate) radius: &'a [f64],
     /// World centres at this update, m.
-    pub(crate) centre: &'a [[f32; 3]],
+    pub(crate) centre: &'a [[Real; 3]],
     /// Per-granule reach of the skip test, m (infinite: never skipped).
-    pub(crate) reach: &'a [f32],
+    pub(crate) reach: &'a [Real],
     /// Whether the skip test runs at all (a test switches it off to compare).
     pub(crate) skip: bool,
 }
@@ -149,11 +149,11 @@ impl GranuleView<'_> {
     /// Whether two ball granules are provably too far apart to hold a solver contact (see
     /// the module docs), so their pair need not be read.
     #[inline]
-    pub(crate) fn apart(&self, a: usize, b: usize, margin: f32) -> bool {
+    pub(crate) fn apart(&self, a: usize, b: usize, margin: Real) -> bool {
         let (ca, cb) = (self.centre[a], self.centre[b]);
         let d2 = (ca[0] - cb[0]).powi(2) + (ca[1] - cb[1]).powi(2) + (ca[2] - cb[2]).powi(2);
         let reach =
-            (self.radius[a] + self.radius[b]) as f32 + self.reach[a] + self.reach[b] + margin;
+            (self.radius[a] + self.radius[b]) as Real + self.reach[a] + self.reach[b] + margin;
         // Infinite reach never skips; NaN centres compare false.
         self.skip && reach.is_finite() && d2 > reach * reach
     }
@@ -179,7 +179,7 @@ struct PairContext<'a> {
     inv_dt: f64,
     omega_dynamic: f64,
     omega_static: f64,
-    substeps: f32,
+    substeps: Real,
     per_point_friction: bool,
     spring: bool,
 }
@@ -368,7 +368,7 @@ pub(crate) fn gather(
     if params.dt <= 0.0 {
         return out;
     }
-    let omega = |f: f32| (2.0 * std::f64::consts::PI * f as f64).powi(2);
+    let omega = |f: Real| (2.0 * std::f64::consts::PI * f as f64).powi(2);
     let cx = PairContext {
         granules,
         colliders,
@@ -376,7 +376,7 @@ pub(crate) fn gather(
         inv_dt: 1.0 / params.dt as f64,
         omega_dynamic: omega(params.contact_softness.natural_frequency),
         omega_static: omega(params.static_contact_softness.natural_frequency),
-        substeps: params.num_solver_iterations.max(1) as f32,
+        substeps: params.num_solver_iterations.max(1) as Real,
         per_point_friction: params.friction_model == FrictionModel::Coulomb,
         spring: law_force == LawForce::Spring,
     };

@@ -4,7 +4,7 @@
 //! Tests, benchmarks and studies share this builder, so a figure measured on it means the same
 //! scene everywhere. (The cylindrical punch press with its phases is a separate module.)
 
-use rapier3d::prelude::*;
+use crate::rapier::prelude::*;
 
 use crate::coupling::{MaterialId, PowderPipeline};
 use crate::error::PowderError;
@@ -17,15 +17,15 @@ pub struct BoxBed {
     /// Layers of balls.
     pub layers: usize,
     /// Ball radius, m.
-    pub radius_m: f32,
+    pub radius_m: Real,
     /// Mass of the punch plate, kg.
-    pub punch_mass_kg: f32,
+    pub punch_mass_kg: Real,
     /// A kinematic, position-based punch (else dynamic, without gravity, rotations locked).
     pub kinematic_punch: bool,
     /// Seed of the deterministic jitter of the lattice (up to 5% of the radius).
     pub seed: u64,
     /// Granule-granule friction (walls and punch stay frictionless). Defaults to 0.
-    pub friction: f32,
+    pub friction: Real,
 }
 
 impl Default for BoxBed {
@@ -52,15 +52,15 @@ pub struct BoxBedHandles {
     /// The punch's collider.
     pub punch: ColliderHandle,
     /// Inner half width of the die, m.
-    pub half_width: f32,
+    pub half_width: Real,
 }
 
 /// A fixed frictionless box wall (the `Min` combine rule makes it frictionless whatever the
 /// granule's friction).
 pub fn frictionless_wall(
     world: &mut PhysicsWorld,
-    half: [f32; 3],
-    centre: [f32; 3],
+    half: [Real; 3],
+    centre: [Real; 3],
 ) -> ColliderHandle {
     let (_, c) = world.insert(
         RigidBodyBuilder::fixed().translation(Vector::from(centre)),
@@ -73,7 +73,7 @@ pub fn frictionless_wall(
 
 /// A square tube of inner half width `half_width` along y from 0 to `height` with a floor at
 /// y = 0; returns the floor.
-pub fn square_tube(world: &mut PhysicsWorld, half_width: f32, height: f32) -> ColliderHandle {
+pub fn square_tube(world: &mut PhysicsWorld, half_width: Real, height: Real) -> ColliderHandle {
     let t = 0.5 * half_width;
     let h = 0.5 * height;
     let outer = half_width + 2.0 * t;
@@ -88,8 +88,8 @@ pub fn square_tube(world: &mut PhysicsWorld, half_width: f32, height: f32) -> Co
 /// A frictionless dynamic ball that never sleeps.
 pub fn frictionless_ball(
     world: &mut PhysicsWorld,
-    radius: f32,
-    centre: [f32; 3],
+    radius: Real,
+    centre: [Real; 3],
 ) -> (RigidBodyHandle, ColliderHandle) {
     world.insert(
         RigidBodyBuilder::dynamic()
@@ -112,22 +112,22 @@ impl BoxBed {
     ) -> Result<BoxBedHandles, PowderError> {
         let r = self.radius_m;
         let pitch = 1.02 * r;
-        let half = self.n_side as f32 * pitch;
-        let floor = square_tube(world, half, 2.0 * r * (self.layers as f32 + 4.0));
+        let half = self.n_side as Real * pitch;
+        let floor = square_tube(world, half, 2.0 * r * (self.layers as Real + 4.0));
         let mut seed = self.seed;
         let mut jitter = || {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            ((seed >> 33) as f32 / (1u64 << 31) as f32 - 0.5) * 0.1 * r
+            ((seed >> 33) as Real / (1u64 << 31) as Real - 0.5) * 0.1 * r
         };
-        let lattice = |i: usize| -half + pitch * (1.0 + 2.0 * i as f32);
+        let lattice = |i: usize| -half + pitch * (1.0 + 2.0 * i as Real);
         for l in 0..self.layers {
             for i in 0..self.n_side {
                 for k in 0..self.n_side {
                     let x = (lattice(i) + jitter()).clamp(-half + r, half - r);
                     let z = (lattice(k) + jitter()).clamp(-half + r, half - r);
-                    let y = r * (1.0 + 2.05 * l as f32);
+                    let y = r * (1.0 + 2.05 * l as Real);
                     let (_, c) = frictionless_ball(world, r, [x, y, z]);
                     if self.friction > 0.0 {
                         // Average with itself between granules; the walls' Min rule keeps
@@ -141,7 +141,7 @@ impl BoxBed {
             }
         }
         let t = 0.5 * r;
-        let top = r * (1.0 + 2.05 * self.layers as f32) + 0.5 * r;
+        let top = r * (1.0 + 2.05 * self.layers as Real) + 0.5 * r;
         let builder = if self.kinematic_punch {
             RigidBodyBuilder::kinematic_position_based()
         } else {
@@ -173,10 +173,10 @@ impl BoxBed {
 /// prediction distance, slop and recycling distance scale with it, and at the default 1 m a
 /// centimetre granule would carry predictive contacts two radii away).
 pub fn compaction_world(
-    dt_s: f32,
-    frequency_hz: f32,
-    gravity_m_per_s2: f32,
-    length_unit_m: f32,
+    dt_s: Real,
+    frequency_hz: Real,
+    gravity_m_per_s2: Real,
+    length_unit_m: Real,
 ) -> PhysicsWorld {
     let mut w = PhysicsWorld {
         gravity: Vector::new(0.0, -gravity_m_per_s2, 0.0),

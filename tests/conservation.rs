@@ -1,5 +1,6 @@
 //! Conservation: while a closed die compacts its granules until their radii shrink by more
 //! than 20%, the total mass stays exact (the plugin's and Rapier's) and no granule leaves.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
 use rapier_powder::Material;
@@ -18,7 +19,7 @@ fn mass_and_count_are_conserved_while_radii_shrink() {
     let bed = common::bed::bed(&mut w, &mut powder, mat, 4, 4, 0.01, 0.05, false);
     let n = powder.len();
     let mass0 = powder.totals().mass;
-    let rapier_mass0: Vec<f32> = powder
+    let rapier_mass0: Vec<Real> = powder
         .colliders()
         .iter()
         .map(|&c| w.colliders[c].mass())
@@ -27,7 +28,7 @@ fn mass_and_count_are_conserved_while_radii_shrink() {
     let mut min_ratio = 1.0f64;
     for step in 0..4000 {
         // A force ramp to 60 N over the first 2000 steps, then held.
-        let f = 60.0 * (step as f32 / 2000.0).min(1.0);
+        let f = 60.0 * (step as Real / 2000.0).min(1.0);
         w.bodies[bed.punch_body].reset_forces(true);
         w.bodies[bed.punch_body].add_force(Vector::new(0.0, -f, 0.0), true);
         let report = common::step(&mut w, &mut powder);

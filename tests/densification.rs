@@ -1,6 +1,7 @@
 //! Densification: a confined bed under a rising, then constant load settles lower as alpha
 //! rises, no granule's alpha falls while the load rises, and taking the load off with
 //! elastic_dilation on gives a measurable recovery (and none with it off).
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
 use rapier_powder::rapier::prelude::*;
@@ -9,7 +10,7 @@ use rapier_powder::{Material, Settings};
 struct Run {
     /// Punch height and mass-weighted mean alpha at the end of the ramp, of the dwell, of the
     /// unloading.
-    heights: [f32; 3],
+    heights: [Real; 3],
     alphas: [f64; 3],
     /// Some granule's alpha fell during the ramp.
     granule_alpha_fell: bool,
@@ -42,12 +43,12 @@ fn run(elastic_dilation: bool) -> Run {
     let (ramp, dwell, unload) = (2000, 3000, 5000);
     for step in 0..unload {
         let f = if step < ramp {
-            40.0 * step as f32 / ramp as f32
+            40.0 * step as Real / ramp as Real
         } else if step < dwell {
             40.0
         } else {
             // Unload to a light 0.4 N contact force that keeps the punch on the compact.
-            (40.0 * (1.0 - (step - dwell) as f32 / 500.0)).max(0.4)
+            (40.0 * (1.0 - (step - dwell) as Real / 500.0)).max(0.4)
         };
         let body = &mut w.bodies[bed.punch_body];
         body.reset_forces(true);

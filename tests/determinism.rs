@@ -1,4 +1,5 @@
 //! Determinism: identical runs give identical per-granule results, serial and parallel.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
 use rapier_powder::rapier::prelude::*;
@@ -18,7 +19,7 @@ fn run(parallel: bool) -> Vec<(f64, f64, f64)> {
     let (mut powder, mat) = common::powder(settings, config, Material::default());
     let bed = common::bed::bed(&mut w, &mut powder, mat, 4, 3, 0.01, 0.05, false);
     for step in 0..800 {
-        let f = 40.0 * (step as f32 / 500.0).min(1.0);
+        let f = 40.0 * (step as Real / 500.0).min(1.0);
         w.bodies[bed.punch_body].reset_forces(true);
         w.bodies[bed.punch_body].add_force(Vector::new(0.0, -f, 0.0), true);
         common::step(&mut w, &mut powder);

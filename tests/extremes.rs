@@ -18,12 +18,14 @@
 //! [`GranuleState`] through pressure paths at the corners of the parameter space.
 //!
 //! Tests marked `#[ignore]` expose bugs of the press module, each described in its reason.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 #![cfg(feature = "report")]
 
 mod common;
 
 use rapier_powder::law::closed_form;
 use rapier_powder::press::{Loading, Phase, Press, PressConfig, SizeDistribution};
+use rapier_powder::rapier::math::Real;
 use rapier_powder::{GranuleState, Hardening, LawParams, Material, PowderError, Settings};
 use support::{assert_refused, assert_refused_because, converged, run_checked, run_with, small};
 
@@ -591,9 +593,9 @@ fn tiny_time_step_column_reads_its_weight() {
     // top ball, placed 4 nm above its neighbour by f32 rounding, never lands, and the column
     // reads one weight short. That is Rapier's f32 world, not the gather.)
     const N: usize = 4;
-    let r = 0.01f32;
+    let r: Real = 0.01;
     let mut w = common::world(1e-6, 8000.0, 9.81);
-    common::tube(&mut w, 1.02 * r, 2.0 * r * N as f32 + 0.1);
+    common::tube(&mut w, 1.02 * r, 2.0 * r * N as Real + 0.1);
     let material = Material {
         compressibility: 0.0,
         ..Material::default()
@@ -609,7 +611,7 @@ fn tiny_time_step_column_reads_its_weight() {
     };
     let (mut powder, mat) = common::powder(common::instant_settings(), config, material);
     for k in 0..N {
-        let (_, c) = common::ball(&mut w, r, [0.0, r * (1.0 + 2.0 * k as f32), 0.0]);
+        let (_, c) = common::ball(&mut w, r, [0.0, r * (1.0 + 2.0 * k as Real), 0.0]);
         powder
             .add_granule(c, mat, &mut w.colliders, &mut w.bodies)
             .unwrap();

@@ -2,6 +2,7 @@
 //!
 //! At rest the granules push the punch up with exactly the applied force, and with
 //! frictionless walls the floor carries the punch force plus the granules' weight.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
 use approx::assert_relative_eq;
@@ -10,7 +11,7 @@ use rapier_powder::{CouplingConfig, Material, Settings};
 
 #[test]
 fn punch_force_equals_what_the_granules_carry() {
-    let g = 9.81f32;
+    let g: Real = 9.81;
     let mut w = common::world(5e-4, 400.0, g);
     let config = CouplingConfig {
         force_scale: 1e-4,
@@ -30,7 +31,7 @@ fn punch_force_equals_what_the_granules_carry() {
         },
     );
     let bed = common::bed::bed(&mut w, &mut powder, mat, 5, 4, 0.01, 0.05, false);
-    let applied = 20.0f32;
+    let applied: Real = 20.0;
     w.bodies[bed.punch_body].add_force(Vector::new(0.0, -applied, 0.0), true);
     let mut max_alpha = 0.0f64;
     for _ in 0..6000 {
@@ -56,7 +57,7 @@ fn punch_force_equals_what_the_granules_carry() {
 /// 5% bound and the report warns; with the compaction world's stiff contacts it does not.
 #[test]
 fn soft_contacts_are_reported() {
-    for (frequency, expect_warning) in [(30.0f32, true), (400.0, false)] {
+    for (frequency, expect_warning) in [(30.0, true), (400.0, false)] {
         let mut w = common::world(5e-4, frequency, 9.81);
         let config = CouplingConfig {
             force_scale: 1e-4,

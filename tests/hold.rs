@@ -1,6 +1,7 @@
 //! Hold: a kinematic punch compacts a confined bed, decelerates onto its stop and holds.
 //! The held punch keeps its force (the coupled update does not overshoot), and the
 //! step-to-step force noise during steady compaction is small.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
 use rapier_powder::rapier::prelude::*;
@@ -41,13 +42,13 @@ fn press(return_mapping: bool) -> Press {
     }
     .build(&mut w, &mut powder, mat)
     .unwrap();
-    let r = 0.01f32;
+    let r: Real = 0.01;
     // Lower the punch onto the bed until it touches.
     let speed = 0.002 * r; // travel per step
     let mut y = w.bodies[bed.punch_body].translation().y;
     let mut forces = Vec::new();
     let mut touched = None;
-    let mut stop = f32::NAN;
+    let mut stop = Real::NAN;
     let mut hold_start = 0;
     for step in 0..12_000 {
         let f = powder.force_on(bed.punch)[1];

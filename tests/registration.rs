@@ -1,4 +1,5 @@
 //! Registering granules: what is refused and why; removed colliders; non-ball shapes.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
 use approx::assert_relative_eq;
@@ -83,7 +84,7 @@ fn removed_colliders_are_dropped_in_order() {
     let (mut powder, mat) = plugin();
     let mut handles = Vec::new();
     for k in 0..5 {
-        let (_, c) = common::ball(&mut w, 0.05, [0.2 * k as f32, 0.05, 0.0]);
+        let (_, c) = common::ball(&mut w, 0.05, [0.2 * k as Real, 0.05, 0.0]);
         powder
             .add_granule(c, mat, &mut w.colliders, &mut w.bodies)
             .unwrap();
@@ -146,7 +147,7 @@ fn non_ball_shapes_scale_uniformly_with_exact_mass() {
     assert!(info.alpha > 0.5, "compacted: alpha {}", info.alpha);
     let co = &w.colliders[cube];
     let c = co.shape().as_cuboid().expect("still a cuboid");
-    let factor = (info.radius / info.initial_radius) as f32;
+    let factor = (info.radius / info.initial_radius) as Real;
     assert!(factor < 1.0);
     assert_relative_eq!(c.half_extents.x, 0.1 * factor, max_relative = 1e-5);
     assert_relative_eq!(c.half_extents.z, 0.3 * factor, max_relative = 1e-5);

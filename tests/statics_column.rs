@@ -9,9 +9,11 @@
 //! ([`LawForce::Spring`], the default) to 1e-3 plus the resolution of the overlap: `delta`
 //! is `r_i + r_j - |c_i - c_j|` from f32 centres, so it carries an error of about one f32
 //! ulp of the column's height.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
 use approx::assert_relative_eq;
+use rapier_powder::rapier::math::Real;
 use rapier_powder::{CouplingConfig, LawForce, Material, Settings};
 
 #[test]
@@ -22,10 +24,10 @@ fn resting_column_reads_the_weight_it_carries() {
 
 fn column(law_force: LawForce) {
     const N: usize = 8;
-    let r = 0.01f32;
-    let g = 9.81f32;
+    let r: Real = 0.01;
+    let g: Real = 9.81;
     let mut w = common::world(1e-3, 500.0, g);
-    let floor = common::tube(&mut w, 1.02 * r, 2.0 * r * N as f32 + 0.1);
+    let floor = common::tube(&mut w, 1.02 * r, 2.0 * r * N as Real + 0.1);
     // c0 = 0: the granules never compact, so the column is a pure statics problem.
     let material = Material {
         compressibility: 0.0,
@@ -42,7 +44,7 @@ fn column(law_force: LawForce) {
     };
     let (mut powder, mat) = common::powder(settings, config, material);
     for k in 0..N {
-        let (_, c) = common::ball(&mut w, r, [0.0, r * (1.0 + 2.0 * k as f32), 0.0]);
+        let (_, c) = common::ball(&mut w, r, [0.0, r * (1.0 + 2.0 * k as Real), 0.0]);
         powder
             .add_granule(c, mat, &mut w.colliders, &mut w.bodies)
             .unwrap();
@@ -63,7 +65,7 @@ fn column(law_force: LawForce) {
     // against the fixed floor, whose softness has twice the frequency: the same k x 2).
     let spring = 0.5 * m * (2.0 * std::f64::consts::PI * 500.0f64).powi(2);
     let top = 2.0 * r as f64 * N as f64;
-    let resolution = f32::EPSILON as f64 * top;
+    let resolution = Real::EPSILON as f64 * top;
     for k in 0..N {
         let info = powder.granule(k).unwrap();
         let expected = (2.0 * (N - k) as f64 - 1.0) * weight;

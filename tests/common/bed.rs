@@ -11,8 +11,8 @@ pub fn bed(
     material: MaterialId,
     n_side: usize,
     layers: usize,
-    r: f32,
-    punch_mass: f32,
+    r: Real,
+    punch_mass: Real,
     kinematic: bool,
 ) -> BoxBedHandles {
     BoxBed {

@@ -12,7 +12,7 @@ pub use rapier_powder::scene::{
 };
 
 /// The compaction world at the tests' scale: balls of 1 cm radius, so a 2 cm length unit.
-pub fn world(dt: f32, frequency_hz: f32, gravity: f32) -> PhysicsWorld {
+pub fn world(dt: Real, frequency_hz: Real, gravity: Real) -> PhysicsWorld {
     rapier_powder::scene::compaction_world(dt, frequency_hz, gravity, 0.02)
 }
 
