@@ -555,7 +555,10 @@ impl PressConfig {
                      diameters: add granules or narrow the bore)"
                 ),
                 self.granules.count as f64,
-                format!("[{min_count}, inf) for this bore and granule size"),
+                format!(
+                    "about [{min_count}, inf) for this bore and granule size (each count draws \
+                     its own radii)"
+                ),
             ));
         }
         let column_mm = 1e3 * ball_volume / 0.3 / bore_area;
