@@ -22,6 +22,12 @@
 //! | [`press`] | the cylindrical punch press: scene, phases, measurements |
 //! | `report` (feature `report`) | CSV, PNG and VTK output; Heckel and Kawakita fits |
 //!
+//! # Features
+//!
+//! `report` (default): the `report` module. `f32` (default) or `f64`: Rapier's precision
+//! (rapier3d or rapier3d-f64, re-exported as [`rapier`]; `f64` wins when both are on).
+//! `parallel`: Rapier's own threads. The law is `f64` whatever the build.
+//!
 //! # Units
 //!
 //! SI throughout: metres, seconds, kilograms, pascals. The pressure the law sees is
