@@ -173,6 +173,33 @@ fn elastic_dilation_adds_recovery() {
 }
 
 #[test]
+fn springback_without_elastic_dilation_vanishes_as_the_contacts_stiffen() {
+    // With elastic dilation off the granules give nothing back, so the in-die recovery is the
+    // contact springs' (a numerical compliance, not the material's): four times stiffer
+    // contacts at the same force scale (frequency x 2, dt / 2 so a substep resolves them as
+    // before) must give back well under what the default ones do. Measured on this scene,
+    // seeds 1 / 2: 0.49 / 0.53% at the default stiffness, 0.23 / 0.24% at x 4, 0.137 / 0.138%
+    // at x 16 (about k^-0.45): "about 0" in the limit of stiff contacts. (The f64 build: 0.50
+    // and 0.28% for seed 1.) A springback that did not come from the springs would not move.
+    let recovery = |k: f64| {
+        let mut c = small();
+        c.settings.elastic_dilation = false;
+        c.coupling.force_scale = c.auto_force_scale();
+        c.numerics.contact_frequency_hz *= k.sqrt();
+        c.numerics.dt_s /= k.sqrt();
+        let (o, _, _) = run(c);
+        o.elastic_recovery_percent.expect("unloading ran")
+    };
+    let (default, stiff) = (recovery(1.0), recovery(4.0));
+    eprintln!("springback, elastic dilation off: {default:.3}% default, {stiff:.3}% at k x 4");
+    assert!(default > 0.0 && default < SPRINGBACK_PERCENT, "{default}%");
+    assert!(
+        stiff > 0.0 && stiff < 0.7 * default,
+        "{stiff}% vs {default}%"
+    );
+}
+
+#[test]
 fn example_runs_end_to_end_and_its_files_parse() {
     let exe = std::env::current_exe()
         .unwrap()
