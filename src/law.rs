@@ -49,8 +49,9 @@
 //!
 //! The increments of step 3 depend on the pressure path alone, not on how many steps it took
 //! (exactly so without hardening). Step 3 is explicit: `c` is evaluated before the increment.
-//! For base hardening (linear) the continuous law `d alpha / dp = c(alpha)` has the closed
-//! form of [`closed_form::base_hardening_alpha`], which the explicit update approaches at
+//! For base and exponential hardening (linear) the continuous law `d alpha / dp = c(alpha)`
+//! has the closed forms of [`closed_form::base_hardening_alpha`] and
+//! [`closed_form::exponential_hardening_alpha`], which the explicit update approaches at
 //! first order in the pressure increment per step.
 //!
 //! An update with a non-finite `p_this` or `dt`, or `dt <= 0`, is an error and leaves the
@@ -408,6 +409,22 @@ pub mod closed_form {
         let span = 1.0 - alpha_min;
         let x = c0 * p.max(0.0) / span;
         let omega = if h == 0.0 { x } else { -(-h * x).exp_m1() / h };
+        alpha_min + span * omega.min(1.0)
+    }
+
+    /// Exponential hardening, linear (`c = c0 exp(-1 - h omega)`, the model of the MCC curve
+    /// scene `assets/punch_press_mcc.ron`): `omega(p) = ln(1 + h c0 p / (e (1 - alpha_min))) / h`, so
+    /// `alpha = alpha_min + (1 - alpha_min) min(1, omega)` (`omega = c0 p / (e (1 - alpha_min))`
+    /// in the limit `h -> 0`). A granule densifies with the logarithm of its pressure (the
+    /// Walker form) and becomes fully dense at the finite `p = (e^h - 1) e (1 - alpha_min) /
+    /// (h c0)`.
+    ///
+    /// Derivation: `d omega / dp = c0 exp(-1 - h omega) / (1 - alpha_min)` with `omega(0) = 0`
+    /// separates into `exp(h omega) d omega = c0 / (e (1 - alpha_min)) dp`.
+    pub fn exponential_hardening_alpha(p: f64, alpha_min: f64, c0: f64, h: f64) -> f64 {
+        let span = 1.0 - alpha_min;
+        let x = c0 * p.max(0.0) / (std::f64::consts::E * span);
+        let omega = if h == 0.0 { x } else { (h * x).ln_1p() / h };
         alpha_min + span * omega.min(1.0)
     }
 }

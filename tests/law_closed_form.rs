@@ -2,8 +2,9 @@
 //!
 //! Every branch of step 3 and every hardening model of step 2 is driven from a state where
 //! the arithmetic is easy, and the expected value is written out in a comment next to the
-//! assertion. The explicit update with base hardening is checked against the exact solution
-//! of the continuous law (`closed_form::base_hardening_alpha`) at first order, and the
+//! assertion. The explicit update with base and with exponential hardening is checked against
+//! the exact solution of the continuous law (`closed_form::base_hardening_alpha`,
+//! `exponential_hardening_alpha`) at first order, and the
 //! no-hardening law is checked to be independent of the number of steps a path takes.
 //!
 //! Unless a test is about them, averaging and relaxation are switched off
@@ -13,7 +14,9 @@
 use std::f64::consts::E;
 
 use approx::assert_relative_eq;
-use rapier_powder::law::closed_form::{base_hardening_alpha, no_hardening_alpha};
+use rapier_powder::law::closed_form::{
+    base_hardening_alpha, exponential_hardening_alpha, no_hardening_alpha,
+};
 use rapier_powder::{GranuleState, Hardening, LawParams, Material, PressureVector, Settings};
 
 /// Round-off tolerance for a handful of operations on numbers of order 1.
@@ -133,6 +136,31 @@ fn closed_forms_by_hand() {
     assert_relative_eq!(
         base_hardening_alpha(2f64.ln() / 100.0, 0.5, 50.0, 1.0),
         0.75,
+        epsilon = TOL
+    );
+    // exponential, alpha_min 0.5, c0 50 e, h 2: x = c0 p / (e (1 - alpha_min)) = 100 p and
+    // omega = ln(1 + 2 x) / 2. At p = (e - 1) / 200, 1 + 2x = e: omega = 1/2, alpha = 0.75.
+    assert_relative_eq!(
+        exponential_hardening_alpha((E - 1.0) / 200.0, 0.5, 50.0 * E, 2.0),
+        0.75,
+        epsilon = TOL
+    );
+    // fully dense at p = (e^h - 1) e (1 - alpha_min) / (h c0) = (e^2 - 1) / 200, and clamped
+    // beyond
+    let dense = (E * E - 1.0) / 200.0;
+    assert_relative_eq!(
+        exponential_hardening_alpha(dense, 0.5, 50.0 * E, 2.0),
+        1.0,
+        epsilon = TOL
+    );
+    assert_eq!(
+        exponential_hardening_alpha(2.0 * dense, 0.5, 50.0 * E, 2.0),
+        1.0
+    );
+    // h = 0: c = c0 / e throughout, alpha = 0.5 + (c0 / e) p = 0.5 + 50 p
+    assert_relative_eq!(
+        exponential_hardening_alpha(0.004, 0.5, 50.0 * E, 0.0),
+        0.7,
         epsilon = TOL
     );
 }
@@ -632,6 +660,59 @@ fn base_hardening_converges_at_first_order_to_the_closed_form() {
     // c decreases with omega and the explicit update takes it at the start of each
     // increment, where it is largest: (1 - x/N)^N < e^-x, so alpha is over-estimated.
     assert!(base_explicit(&m, p_end, 160) > exact);
+}
+
+/// alpha after loading a fresh granule (exponential hardening, linear) to `p_end` in `n`
+/// equal pressure increments.
+fn exponential_explicit(m: &Material, p_end: f64, n: usize) -> f64 {
+    let settings = Settings {
+        use_hardening: Hardening::Exponential,
+        ..instant()
+    };
+    let params = LawParams::new(m, &settings).unwrap();
+    let mut g = GranuleState::new(m);
+    for k in 1..=n {
+        g.step(p_end * k as f64 / n as f64, 1e-3, &params).unwrap();
+    }
+    g.alpha()
+}
+
+#[test]
+fn exponential_hardening_converges_at_first_order_to_the_closed_form() {
+    // The law of assets/punch_press_mcc.ron: alpha_min 0.5, c0 700, h 6, loaded to p = 0.02
+    // (about a granule's pressure at 100 MPa of punch pressure in that press):
+    // x = c0 p / (e 0.5) = 10.30, omega = ln(1 + 6 x) / 6 = 0.6906, alpha = 0.8453 (< 1).
+    let m = material(0.5, 700.0, None, Some(6.0), None);
+    let p_end = 0.02;
+    let exact = exponential_hardening_alpha(p_end, 0.5, 700.0, 6.0);
+    let x = 700.0 * p_end / (E * 0.5);
+    assert_relative_eq!(exact, 0.5 + 0.5 * (1.0 + 6.0 * x).ln() / 6.0, epsilon = TOL);
+    assert!((0.84..0.85).contains(&exact), "{exact}");
+
+    let ns = [100, 200, 400, 800, 1600];
+    let errors: Vec<f64> = ns
+        .iter()
+        .map(|&n| (exponential_explicit(&m, p_end, n) - exact).abs())
+        .collect();
+    for (w, pair) in errors.windows(2).enumerate() {
+        let order = (pair[0] / pair[1]).log2();
+        eprintln!(
+            "N = {:>4} -> {:>4}: error {:.3e} -> {:.3e}, observed order {order:.3}",
+            ns[w],
+            ns[w + 1],
+            pair[0],
+            pair[1]
+        );
+        assert!(
+            (0.9..=1.1).contains(&order),
+            "observed order {order} between N = {} and {}: errors {errors:?}",
+            ns[w],
+            ns[w + 1]
+        );
+    }
+    // c falls with omega and the explicit update takes it at the start of each increment,
+    // where it is largest: alpha is over-estimated.
+    assert!(exponential_explicit(&m, p_end, 1600) > exact);
 }
 
 // ---------------------------------------------------------------------------------------
