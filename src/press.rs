@@ -14,7 +14,7 @@
 //! | phase | what happens | ends when |
 //! |---|---|---|
 //! | fill | granules placed and settled, law frozen, real gravity | kinetic energy per granule is small, or `settle_steps` |
-//! | compression | stop-and-go: the upper punch advances by `increment_strain` of the height, decelerates to rest, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density |
+//! | compression | stop-and-go: the upper punch advances by `increment_strain` of the height, decelerates to rest, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density (the last increment is shortened to end on it: see [`TARGET_PRESSURE_AIM`]) |
 //! | dwell | upper punch held | `dwell_steps` |
 //! | unloading | upper punch retracts | it has left the compact |
 //! | ejection | lower punch pushes the tablet up and out | the tablet's bottom is above the die |
@@ -50,6 +50,12 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Material, Settings, out_of_range, positive};
 use crate::coupling::{CouplingConfig, MaterialId, PowderPipeline, RadiusMapping};
 use crate::error::PowderError;
+
+/// A displacement-driven stroke aims its last increment this fraction past
+/// `target_pressure_mpa` (by a secant on the held curve), so that it lands on or just past
+/// the target rather than up to an increment beyond it; a landing short of the target takes
+/// one more, shorter increment.
+pub const TARGET_PRESSURE_AIM: f64 = 0.02;
 
 /// The overlap bound `Pi = s Y r / k` the automatic force scale sets (see
 /// [`PressConfig::auto_force_scale`]).
@@ -207,9 +213,12 @@ pub enum Loading {
 pub struct CompressionConfig {
     /// The loading mode. Defaults to displacement at 30 mm/s.
     pub loading: Loading,
-    /// Stop at this upper-punch pressure, MPa (force mode: the dwell pressure). Defaults to 200.
+    /// Stop at this upper-punch pressure, MPa (force mode: the dwell pressure). Displacement
+    /// loading ends at the first held point at or past it, its last increment aimed
+    /// [`TARGET_PRESSURE_AIM`] past it. Defaults to 200.
     pub target_pressure_mpa: f64,
-    /// Stop at this compact relative density, if reached first. Defaults to 0.95.
+    /// Stop at this compact relative density, if reached first (displacement loading ends its
+    /// last increment exactly there). Defaults to 0.95.
     pub target_relative_density: f64,
     /// Steps over which a displacement-driven punch decelerates onto a stop. Defaults to 50.
     pub decel_steps: usize,
@@ -1217,7 +1226,8 @@ impl Press {
                 let ramp = c.decel_steps.max(1) as f64;
                 loop {
                     let height = self.upper_y - self.lower_y;
-                    let stop = self.upper_y - c.increment_strain * height;
+                    let (stop, ends_on_density) =
+                        self.final_stop(&c, self.upper_y - c.increment_strain * height);
                     // Travel per step min(v, remaining / decel_steps): the punch comes onto
                     // its stop geometrically, which lets the bed relax on the way (a constant
                     // deceleration of the same length, tried, stops short of converged: the
@@ -1245,6 +1255,7 @@ impl Press {
                     let row = self.measure(Phase::Compression, true);
                     self.rows.push(row);
                     if row.punch_pressure_mpa >= c.target_pressure_mpa
+                        || ends_on_density
                         || row.relative_density >= c.target_relative_density
                         || self.step - self.compression_start > max_steps
                     {
@@ -1423,6 +1434,43 @@ impl Press {
             .as_cylinder()
             .map_or(0.0, |c| c.half_height) as f64;
         self.world.bodies[self.parts.upper_body].translation().y as f64 - half
+    }
+
+    /// The upper punch's next stop, `stop` shortened so that the stroke ends on its target
+    /// rather than up to an increment past it: never below the height at which the compact
+    /// reaches `target_relative_density` (geometric, exact), and never past the density at
+    /// which the line `ln P` against `D` through the two latest held points reaches
+    /// [`TARGET_PRESSURE_AIM`] past `target_pressure_mpa` (the form the held curve follows,
+    /// the one the convergence test fits; a secant step, so an undershoot is corrected by the
+    /// next increment).
+    /// Also returns whether the stop is the density target's, so the stroke ends there (the
+    /// density read back from the bodies' positions can differ from the target in the last
+    /// bits).
+    fn final_stop(&self, c: &CompressionConfig, stop: f64) -> (f64, bool) {
+        let at_density = |d: f64| self.lower_y + self.solid_volume / (self.bore_area * d);
+        let densest = at_density(c.target_relative_density);
+        let mut stop = stop;
+        let mut held = self
+            .rows
+            .iter()
+            .rev()
+            .filter(|r| r.phase == Phase::Compression && r.converged);
+        if let (Some(b), Some(a)) = (held.next(), held.next()) {
+            let (p_a, p_b) = (a.punch_pressure_mpa, b.punch_pressure_mpa);
+            let (d_a, d_b) = (a.relative_density, b.relative_density);
+            let aim = (1.0 + TARGET_PRESSURE_AIM) * c.target_pressure_mpa;
+            if p_a > 0.0 && p_b > p_a && d_b > d_a && p_b < c.target_pressure_mpa {
+                let d = d_b + (aim / p_b).ln() * (d_b - d_a) / (p_b / p_a).ln();
+                if d.is_finite() && d > d_b {
+                    stop = stop.max(at_density(d));
+                }
+            }
+        }
+        if stop <= densest {
+            (densest, true)
+        } else {
+            (stop, false)
+        }
     }
 
     /// The upper punch made dynamic for force loading: its mass that of the granules, and a

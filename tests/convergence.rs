@@ -15,20 +15,26 @@
 //! differ from f32's, the time-step check reads +1.4% / +9.2%).
 //!
 //! Measured means at D 0.8 / 0.9 on the default scene's settings (20 mm/s, 32 kHz contacts,
-//! overlap bound 5e-2), four fills, 136 / 217 MPa: travel halved +4.2% / +2.8%, time step
-//! halved -0.9% / +2.8%, stiffness doubled with dt / sqrt 2 -4.6% / -1.9% (the three run in
+//! overlap bound 5e-2), four fills, 135 / 218 MPa: travel halved +4.4% / +2.6%, time step
+//! halved -1.0% / +2.3%, stiffness doubled with dt / sqrt 2 -4.5% / -2.0% (the three run in
 //! CI, about four minutes). Stiffness doubled at the same dt, -8.2% / -4.9%, is the ignored
 //! test (`cargo test --release --test convergence -- --include-ignored`): the substep then
 //! resolves the spring less well (`2 pi f dt / substeps` 5 to 7.1), and stiffer contacts at
 //! the same dt (64 and 128 kHz) pass the travel check while moving the curve by 20-35% and
 //! fail the time-step check.
 //!
-//! Sixteen fills (`CONVERGENCE_FILLS=16`, 20 minutes), 135 / 221 MPa: travel halved +3.8% /
+//! Sixteen fills (`CONVERGENCE_FILLS=16`, 20 minutes; measured with a 300 MPa target before
+//! the stroke was cut at its target, which moved the four-fill figures by under 0.6 of a
+//! percentage point), 135 / 221 MPa: travel halved +3.8% /
 //! +1.3%, time step halved +0.3% / +0.7%, stiffness doubled with dt / sqrt 2 -4.6% / -5.3%
 //! (at the bound: the four-fill pass is not a margin), at the same dt -6.8% / -8.4%. Stiffer
 //! contacts lower the curve as faster loading does (the travel check's sign): the momentum
 //! of the granules, which over-compacts them while the punch moves; not the elastic overlap,
 //! whose halving would raise it.
+//!
+//! The MCC-curve scene (`assets/punch_press_mcc.ron`, exponential hardening) on the same
+//! small scene, sixteen fills (a scratch run of this file's functions): 146 / 327 MPa, travel
+//! halved +5.2% / +2.8%, past the bound at D 0.8; that is why it is not the default.
 #![cfg(feature = "report")]
 
 use std::sync::OnceLock;
@@ -48,15 +54,15 @@ fn seeds() -> Vec<u64> {
     (1..=n).collect()
 }
 
-/// The default scene on 300 granules in a 5 mm bore, loaded to 300 MPa or D = 0.96 (one fill
-/// in sixteen passes 250 MPa before D = 0.9).
+/// The default scene on 300 granules in a 5 mm bore, loaded to D = 0.96 (or 500 MPa: the
+/// stroke ends on its target, and one fill in sixteen passes 250 MPa before D = 0.9).
 fn small(seed: u64) -> PressConfig {
     let mut c = PressConfig::from_ron_file("assets/punch_press.ron").expect("default scene");
     c.granules.count = 300;
     c.granules.seed = seed;
     c.die.bore_diameter_mm = 5.0;
     c.die.height_mm = 12.0;
-    c.compression.target_pressure_mpa = 300.0;
+    c.compression.target_pressure_mpa = 500.0;
     c.compression.target_relative_density = 0.96;
     c.phases.dwell = false;
     c.phases.unloading = false;

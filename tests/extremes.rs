@@ -29,6 +29,10 @@ use rapier_powder::rapier::math::Real;
 use rapier_powder::{GranuleState, Hardening, LawParams, Material, PowderError, Settings};
 use support::{assert_refused, assert_refused_because, converged, run_checked, run_with, small};
 
+/// A stroke cut at its density target reads that density back from the punches' `f32`
+/// positions: to a few parts in 1e7 (0.95 reads 0.9499999).
+const F32_D: f64 = 1e-6;
+
 /// The checked press run and the small scene the tests share.
 mod support {
     use std::sync::atomic::{AtomicUsize, Ordering};
@@ -338,15 +342,16 @@ fn alpha_min_near_zero() {
 fn alpha_min_near_one() {
     // beta = 26.8 for alpha_min 0.99 (phi_jam 0.45): the radius is very sensitive to alpha,
     // which has only 1% to go, and shrinks to 76% of r0 at alpha = 1: the stroke reaches the
-    // density target (0.95) before the pressure target (measured D 1.05 at 12 MPa: balls
-    // smaller than their solid's volume sphere, as the mapping intends, pack past D = 1).
+    // density target (0.95) before the pressure target, and ends on it (an increment past it,
+    // before the stroke was cut at its target, it read D 1.05 at 12 MPa: balls smaller than
+    // their solid's volume sphere, as the mapping intends, pack past D = 1).
     let mut c = small();
     c.material.alpha_min = 0.99;
     let target_density = c.compression.target_relative_density;
     let run = run_checked(c);
     let o = &run.outcome;
     assert!(
-        o.max_punch_pressure_mpa >= 30.0 || o.max_relative_density >= target_density,
+        o.max_punch_pressure_mpa >= 30.0 || o.max_relative_density >= target_density - F32_D,
         "{o:?}"
     );
     assert!(
@@ -582,7 +587,7 @@ fn small_time_step() {
     for w in loading.windows(2) {
         assert!(w[1].relative_density > w[0].relative_density);
     }
-    assert!(run.outcome.max_relative_density >= 0.27);
+    assert!(run.outcome.max_relative_density >= 0.27 - F32_D);
 }
 
 #[test]
@@ -817,7 +822,7 @@ fn fast_ejection_is_refused_or_pushes_the_tablet_out() {
 fn pressures_far_above_anything_physical() {
     // A target of 100 GPa, twelve times the solid's Young's modulus, and a density target of
     // 1. The radius mapping's balls, smaller than their solid's volume sphere near alpha = 1,
-    // pack past D = 1 (measured D 1.07 at 750 MPa), so the density target ends the stroke:
+    // pack past D = 1 (D 1.07 at 750 MPa an increment on), so the density target ends the stroke:
     // the run stays finite and conserved, and says so with an overlap warning.
     let mut c = small();
     c.compression.target_pressure_mpa = 1e5;
@@ -827,7 +832,7 @@ fn pressures_far_above_anything_physical() {
     // The stroke ends at the first converged point past 1e5 MPa or full density.
     let o = &run.outcome;
     assert!(
-        o.max_punch_pressure_mpa >= 1e5 || o.max_relative_density >= 1.0,
+        o.max_punch_pressure_mpa >= 1e5 || o.max_relative_density >= 1.0 - F32_D,
         "{o:?}"
     );
     assert!(o.max_punch_pressure_mpa > 200.0, "{o:?}");

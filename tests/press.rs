@@ -55,6 +55,15 @@ fn densifies_balances_and_recovers() {
     assert!(last.relative_density > outcome.fill_relative_density + 0.1);
     assert!(last.mean_alpha > 0.55);
     assert!(outcome.max_punch_pressure_mpa >= 60.0);
+    // The stroke ends on its 60 MPa target, not up to an increment (8% of the height) past
+    // it: the last increment is aimed 2% past the target by a secant on the held curve.
+    let p_last = last.punch_pressure_mpa;
+    let p_before = loading[loading.len() - 2].punch_pressure_mpa;
+    eprintln!("last held points: {p_before:.1} -> {p_last:.1} MPa (target 60)");
+    assert!(
+        p_before < 60.0 && (60.0..66.0).contains(&p_last),
+        "{p_before} -> {p_last}"
+    );
 
     // No granule leaves the die before ejection.
     for r in &rows {
@@ -126,7 +135,10 @@ fn hardening_needs_more_force_and_plastic_granules_do_not_recover() {
         c.phases.dwell = false;
         run(c)
     };
-    let (hard, hard_rows, _) = stroke(Hardening::Base);
+    // The scene's own hardening model against none.
+    let model = small().settings.use_hardening;
+    assert_ne!(model, Hardening::No);
+    let (hard, hard_rows, _) = stroke(model);
     let (soft, soft_rows, _) = stroke(Hardening::No);
     let at = |rows: &[PressRow], d: f64| {
         converged_loading(rows)
@@ -135,6 +147,11 @@ fn hardening_needs_more_force_and_plastic_granules_do_not_recover() {
             .map(|r| r.punch_pressure_mpa)
             .expect("density reached")
     };
+    // Both strokes end exactly on the density target (the last increment is cut there).
+    for rows in [&hard_rows, &soft_rows] {
+        let end = converged_loading(rows).last().unwrap().relative_density;
+        assert!((end - 0.42).abs() < 1e-6, "stroke ended at D = {end}");
+    }
     let d = 0.4;
     let (ph, ps) = (at(&hard_rows, d), at(&soft_rows, d));
     assert!(ph > ps, "hardening {ph} MPa vs none {ps} MPa at D = {d}");
