@@ -303,3 +303,21 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
     }
     assert_eq!(accurate.coupling.resize_tolerance, 0.0);
 }
+
+#[test]
+fn mcc_curve_scene_is_the_default_with_exponential_hardening() {
+    use rapier_powder::Hardening;
+    use rapier_powder::press::PressConfig;
+    let mcc = PressConfig::from_ron_file(root().join("assets/punch_press_mcc.ron")).unwrap();
+    mcc.validate().unwrap();
+    let default = PressConfig::from_ron_file(root().join("assets/punch_press.ron")).unwrap();
+    assert_eq!(mcc.settings.use_hardening, Hardening::Exponential);
+    assert_eq!(mcc.material.compressibility, 700.0);
+    assert_eq!(mcc.material.hardening, Some(6.0));
+    // Nothing else differs: the figures it is quoted with compare the law alone.
+    let mut same = mcc.clone();
+    same.settings.use_hardening = default.settings.use_hardening;
+    same.material.compressibility = default.material.compressibility;
+    same.material.hardening = default.material.hardening;
+    assert_eq!(same, default);
+}
