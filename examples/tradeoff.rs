@@ -45,8 +45,10 @@
 //! | `resize_tol_0`, `resize_tol_1e-3` | `coupling.resize_tolerance` 0 / 1e-3 |
 //! | `serial`, `rayon` | `coupling.parallel_threshold` `usize::MAX` / 0: the law on one thread or on rayon's pool |
 //!
-//! Rapier runs in `f32` in this crate (`rapier3d`, not `rapier3d-f64`): an f32-against-f64
-//! variant is not available yet, and the run prints a note saying so.
+//! Rapier's precision is a build feature, not a variant: the table is the precision the
+//! example was built with (`f32` by default; `--no-default-features --features f64,report`
+//! builds on `rapier3d-f64`), and its notes say which. Running it in both builds gives the
+//! f32-against-f64 comparison (README, "Cargo features").
 //!
 //! # Columns
 //!
