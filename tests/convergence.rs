@@ -34,7 +34,8 @@
 //!
 //! The MCC-curve scene (`assets/punch_press_mcc.ron`, exponential hardening) on the same
 //! small scene, sixteen fills (a scratch run of this file's functions): 146 / 327 MPa, travel
-//! halved +5.2% / +2.8%, past the bound at D 0.8; that is why it is not the default.
+//! halved +5.2% / +2.8%, stiffness doubled with dt / sqrt 2 -7.7% / -3.9%: past the bound at
+//! D 0.8, which is why it is not the default.
 #![cfg(feature = "report")]
 
 use std::sync::OnceLock;
