@@ -602,11 +602,11 @@ fn relaxation_time_zero_is_instant_both_ways() {
 // Accuracy of the explicit update: base hardening, first order.
 // ---------------------------------------------------------------------------------------
 
-/// alpha after loading a fresh granule (base hardening, linear) to `p_end` in `n` equal
+/// alpha after loading a fresh granule (hardening `model`, linear) to `p_end` in `n` equal
 /// pressure increments.
-fn base_explicit(m: &Material, p_end: f64, n: usize) -> f64 {
+fn explicit(model: Hardening, m: &Material, p_end: f64, n: usize) -> f64 {
     let settings = Settings {
-        use_hardening: Hardening::Base,
+        use_hardening: model,
         ..instant()
     };
     let params = LawParams::new(m, &settings).unwrap();
@@ -615,6 +615,38 @@ fn base_explicit(m: &Material, p_end: f64, n: usize) -> f64 {
         g.step(p_end * k as f64 / n as f64, 1e-3, &params).unwrap();
     }
     g.alpha()
+}
+
+/// The errors of [`explicit`] against `exact` at each of `ns` increments, asserting that each
+/// doubling of the count halves the error (observed order within [0.9, 1.1]).
+fn assert_first_order(
+    model: Hardening,
+    m: &Material,
+    p_end: f64,
+    exact: f64,
+    ns: &[usize],
+) -> Vec<f64> {
+    let errors: Vec<f64> = ns
+        .iter()
+        .map(|&n| (explicit(model, m, p_end, n) - exact).abs())
+        .collect();
+    for (w, pair) in errors.windows(2).enumerate() {
+        let order = (pair[0] / pair[1]).log2();
+        eprintln!(
+            "{model:?}: N = {:>4} -> {:>4}: error {:.3e} -> {:.3e}, observed order {order:.3}",
+            ns[w],
+            ns[w + 1],
+            pair[0],
+            pair[1]
+        );
+        assert!(
+            (0.9..=1.1).contains(&order),
+            "{model:?}: observed order {order} between N = {} and {}: errors {errors:?}",
+            ns[w],
+            ns[w + 1]
+        );
+    }
+    errors
 }
 
 #[test]
@@ -626,27 +658,7 @@ fn base_hardening_converges_at_first_order_to_the_closed_form() {
     let exact = base_hardening_alpha(p_end, 0.5, 50.0, 0.5);
     assert_relative_eq!(exact, 1.5 - (-0.5f64).exp(), epsilon = TOL);
 
-    let ns = [10, 20, 40, 80, 160];
-    let errors: Vec<f64> = ns
-        .iter()
-        .map(|&n| (base_explicit(&m, p_end, n) - exact).abs())
-        .collect();
-    for (w, pair) in errors.windows(2).enumerate() {
-        let order = (pair[0] / pair[1]).log2();
-        eprintln!(
-            "N = {:>3} -> {:>3}: error {:.3e} -> {:.3e}, observed order {order:.3}",
-            ns[w],
-            ns[w + 1],
-            pair[0],
-            pair[1]
-        );
-        assert!(
-            (0.9..=1.1).contains(&order),
-            "observed order {order} between N = {} and {}: errors {errors:?}",
-            ns[w],
-            ns[w + 1]
-        );
-    }
+    let errors = assert_first_order(Hardening::Base, &m, p_end, exact, &[10, 20, 40, 80, 160]);
     // Euler on d omega/dp = a (1 - h omega), a = c0 / (1 - alpha_min) = 100, gives exactly
     // 1 - h omega_N = (1 - h a P / N)^N = (1 - 0.5 / N)^N, and (1 - x/N)^N = e^-x (1 - x^2 /
     // (2N) + ...), so the error in alpha is (1 - alpha_min) / h * e^-x x^2 / (2N)
@@ -659,22 +671,7 @@ fn base_hardening_converges_at_first_order_to_the_closed_form() {
     );
     // c decreases with omega and the explicit update takes it at the start of each
     // increment, where it is largest: (1 - x/N)^N < e^-x, so alpha is over-estimated.
-    assert!(base_explicit(&m, p_end, 160) > exact);
-}
-
-/// alpha after loading a fresh granule (exponential hardening, linear) to `p_end` in `n`
-/// equal pressure increments.
-fn exponential_explicit(m: &Material, p_end: f64, n: usize) -> f64 {
-    let settings = Settings {
-        use_hardening: Hardening::Exponential,
-        ..instant()
-    };
-    let params = LawParams::new(m, &settings).unwrap();
-    let mut g = GranuleState::new(m);
-    for k in 1..=n {
-        g.step(p_end * k as f64 / n as f64, 1e-3, &params).unwrap();
-    }
-    g.alpha()
+    assert!(explicit(Hardening::Base, &m, p_end, 160) > exact);
 }
 
 #[test]
@@ -689,30 +686,16 @@ fn exponential_hardening_converges_at_first_order_to_the_closed_form() {
     assert_relative_eq!(exact, 0.5 + 0.5 * (1.0 + 6.0 * x).ln() / 6.0, epsilon = TOL);
     assert!((0.84..0.85).contains(&exact), "{exact}");
 
-    let ns = [100, 200, 400, 800, 1600];
-    let errors: Vec<f64> = ns
-        .iter()
-        .map(|&n| (exponential_explicit(&m, p_end, n) - exact).abs())
-        .collect();
-    for (w, pair) in errors.windows(2).enumerate() {
-        let order = (pair[0] / pair[1]).log2();
-        eprintln!(
-            "N = {:>4} -> {:>4}: error {:.3e} -> {:.3e}, observed order {order:.3}",
-            ns[w],
-            ns[w + 1],
-            pair[0],
-            pair[1]
-        );
-        assert!(
-            (0.9..=1.1).contains(&order),
-            "observed order {order} between N = {} and {}: errors {errors:?}",
-            ns[w],
-            ns[w + 1]
-        );
-    }
+    assert_first_order(
+        Hardening::Exponential,
+        &m,
+        p_end,
+        exact,
+        &[100, 200, 400, 800, 1600],
+    );
     // c falls with omega and the explicit update takes it at the start of each increment,
     // where it is largest: alpha is over-estimated.
-    assert!(exponential_explicit(&m, p_end, 1600) > exact);
+    assert!(explicit(Hardening::Exponential, &m, p_end, 1600) > exact);
 }
 
 // ---------------------------------------------------------------------------------------
