@@ -23,9 +23,10 @@
 //! the same dt (64 and 128 kHz) pass the travel check while moving the curve by 20-35% and
 //! fail the time-step check.
 //!
-//! Sixteen fills (`CONVERGENCE_FILLS=16`, 20 minutes; measured with a 300 MPa target before
-//! the stroke was cut at its target, which moved the four-fill figures by under 0.6 of a
-//! percentage point), 135 / 221 MPa: travel halved +3.8% /
+//! Sixteen fills since the stroke ends on its target (scratch runs of these functions):
+//! 134.7 / 219.6 MPa, travel halved +4.0% / +1.8%, stiffness doubled with dt / sqrt 2 -4.7% /
+//! -3.5%: both inside 5% (the time step was not re-run). Before that change (`CONVERGENCE_FILLS=16`, 20 minutes, a
+//! 300 MPa target), 135 / 221 MPa: travel halved +3.8% /
 //! +1.3%, time step halved +0.3% / +0.7%, stiffness doubled with dt / sqrt 2 -4.6% / -5.3%
 //! (at the bound: the four-fill pass is not a margin), at the same dt -6.8% / -8.4%. Stiffer
 //! contacts lower the curve as faster loading does (the travel check's sign): the momentum
