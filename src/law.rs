@@ -413,7 +413,8 @@ pub mod closed_form {
     }
 
     /// Exponential hardening, linear (`c = c0 exp(-1 - h omega)`, the model of the MCC curve
-    /// scene `assets/punch_press_mcc.ron`): `omega(p) = ln(1 + h c0 p / (e (1 - alpha_min))) / h`, so
+    /// scene `assets/punch_press_mcc.ron`):
+    /// `omega(p) = ln(1 + h c0 p / (e (1 - alpha_min))) / h`, so
     /// `alpha = alpha_min + (1 - alpha_min) min(1, omega)` (`omega = c0 p / (e (1 - alpha_min))`
     /// in the limit `h -> 0`). A granule densifies with the logarithm of its pressure (the
     /// Walker form) and becomes fully dense at the finite `p = (e^h - 1) e (1 - alpha_min) /
