@@ -288,13 +288,9 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
             ((hold as f64 / k).round() as usize).max(1)
         )
     };
-    // The default run's force scale: the press picks it from the overlap bound when the
-    // scene says 0, exactly as `Press::new` does.
-    let scale = if base.coupling.force_scale == 0.0 {
-        base.auto_force_scale()
-    } else {
-        base.coupling.force_scale
-    };
+    // The default run's force scale (from the overlap bound when the scene says 0), which
+    // the stiffness variants keep.
+    let scale = base.force_scale();
     let f = base.numerics.contact_frequency_hz;
     let sqrt2 = 2f64.sqrt();
 
@@ -346,10 +342,7 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
                 "contact frequency {:.0} Hz (k x 2), force_scale {scale:.4e}",
                 f * sqrt2
             ),
-            move |c| {
-                c.numerics.contact_frequency_hz *= sqrt2;
-                c.coupling.force_scale = scale;
-            },
+            |c| c.scale_contact_stiffness(2.0, false),
         ),
         Variant::new(
             "stiffness_half",

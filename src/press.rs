@@ -620,12 +620,7 @@ impl PressConfig {
     /// The largest force-loading target, MPa: the punch pressure at which a granule's
     /// contacts overlap it by half its radius, `p = 0.5 / (4 pi Pi)` in units of Y.
     pub fn max_force_target_mpa(&self) -> f64 {
-        let s = if self.coupling.force_scale == 0.0 {
-            self.auto_force_scale()
-        } else {
-            self.coupling.force_scale
-        };
-        let pi_ratio = OVERLAP_BOUND * s / self.auto_force_scale();
+        let pi_ratio = OVERLAP_BOUND * self.force_scale() / self.auto_force_scale();
         0.5 / (4.0 * PI * pi_ratio) * self.material.youngs_modulus * 1e-6
     }
 
@@ -642,6 +637,30 @@ impl PressConfig {
         let m = self.material.alpha_min * self.material.solid_density * 4.0 / 3.0 * PI * r.powi(3);
         let k = 0.5 * m * (2.0 * PI * self.numerics.contact_frequency_hz).powi(2);
         OVERLAP_BOUND * k / (self.material.youngs_modulus * r)
+    }
+
+    /// The force scale a press built from this configuration runs at:
+    /// `coupling.force_scale`, or [`auto_force_scale`](Self::auto_force_scale) when that is 0.
+    pub fn force_scale(&self) -> f64 {
+        if self.coupling.force_scale == 0.0 {
+            self.auto_force_scale()
+        } else {
+            self.coupling.force_scale
+        }
+    }
+
+    /// Contact stiffness times `k` at the force scale in effect now: the natural frequency
+    /// times `sqrt k`, and `coupling.force_scale` pinned to [`force_scale`](Self::force_scale)
+    /// so that it does not follow the frequency. With `scale_dt` the time step is divided by
+    /// `sqrt k` too, so a substep resolves the stiffer spring as it did the old one
+    /// (`2 pi f dt / substeps` unchanged: the DEM practice of a time step set as a fraction
+    /// of `sqrt(m / k)`). The convergence checks and the trade-off study use it.
+    pub fn scale_contact_stiffness(&mut self, k: f64, scale_dt: bool) {
+        self.coupling.force_scale = self.force_scale();
+        self.numerics.contact_frequency_hz *= k.sqrt();
+        if scale_dt {
+            self.numerics.dt_s /= k.sqrt();
+        }
     }
 }
 
@@ -812,9 +831,7 @@ impl Press {
     pub fn new(config: PressConfig) -> Result<Press, PowderError> {
         config.validate()?;
         let mut coupling = config.coupling;
-        if coupling.force_scale == 0.0 {
-            coupling.force_scale = config.auto_force_scale();
-        }
+        coupling.force_scale = config.force_scale();
         let scale = coupling.force_scale;
         let mut powder = PowderPipeline::new(config.settings, coupling)?;
         let material = powder.add_material(config.material)?;

@@ -87,16 +87,13 @@ fn travel(c: &mut PressConfig, k: f64) {
 /// unchanged, the DEM practice of a time step set as a fraction of `sqrt(m / k)`), at the
 /// same punch speed.
 fn stiffness_doubled(c: &mut PressConfig) {
-    c.coupling.force_scale = c.auto_force_scale();
-    c.numerics.contact_frequency_hz *= 2f64.sqrt();
-    c.numerics.dt_s /= 2f64.sqrt();
+    c.scale_contact_stiffness(2.0, true);
 }
 
 /// The contact stiffness doubled at the same time step: the substep resolves the spring
 /// less well (`2 pi f dt / substeps` 5 to 7.1).
 fn stiffness_doubled_same_dt(c: &mut PressConfig) {
-    c.coupling.force_scale = c.auto_force_scale();
-    c.numerics.contact_frequency_hz *= 2f64.sqrt();
+    c.scale_contact_stiffness(2.0, false);
 }
 
 /// The fitted pressures at [`DENSITIES`], MPa, for one fill.

@@ -212,9 +212,7 @@ fn springback_without_elastic_dilation_vanishes_as_the_contacts_stiffen() {
     let recovery = |k: f64| {
         let mut c = small();
         c.settings.elastic_dilation = false;
-        c.coupling.force_scale = c.auto_force_scale();
-        c.numerics.contact_frequency_hz *= k.sqrt();
-        c.numerics.dt_s /= k.sqrt();
+        c.scale_contact_stiffness(k, true);
         let (o, _, _) = run(c);
         o.elastic_recovery_percent.expect("unloading ran")
     };
