@@ -13,7 +13,7 @@
 //!
 //! | phase | what happens | ends when |
 //! |---|---|---|
-//! | fill | granules placed and settled, law frozen, real gravity | kinetic energy per granule is small, or `settle_steps` |
+//! | fill | granules placed and settled, law frozen, real gravity, contacts at `fill_contact_frequency_hz` | the rms granule speed is below 1% of `sqrt(g r)`, or `settle_steps` |
 //! | compression | stop-and-go: the upper punch advances by `increment_strain` of the height, decelerates to rest, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density (the last increment is shortened to end on it: see [`TARGET_PRESSURE_AIM`]) |
 //! | dwell | upper punch held | `dwell_steps` |
 //! | unloading | upper punch retracts | it has left the compact |
@@ -164,6 +164,23 @@ pub struct NumericsConfig {
     /// Time step during fill and settle, s (larger: settling needs no accuracy). Defaults to
     /// 2e-4.
     pub fill_dt_s: f64,
+    /// Natural frequency of the contacts during fill and settle, Hz (twice this against
+    /// fixed bodies). Defaults to 32000, the compression's. Softer fill contacts are a speed
+    /// knob: at the fill's step the compression's springs are not resolved (`2 pi f fill_dt /
+    /// substeps` = 10) and keep the default bed rattling at 2 mm/s rms, four times the settle
+    /// criterion, creeping down like a tapped bed until `settle_steps` (3,000). At 3000 Hz
+    /// (a phase of 0.9; the springs carry only the bed's weight, at an overlap near 1e-3 of
+    /// the radius) the default bed settles in 450 steps, to a looser fill (D 0.253 against
+    /// 0.260); with `stop_tolerance` 1e-5 too the default run took 11,863 steps and 141 s
+    /// instead of 16,625 and 170 s. On that looser bed the convergence test's curve moved more
+    /// with the punch travel per step halved: +4.6% / +8.0% at D 0.8 / 0.9 over sixteen fills
+    /// (+5.9% / +9.5% over the test's four; the standard error at D 0.9 is about 3%),
+    /// against +4.0% / +1.8%; so the default scene keeps the stiff fill and
+    /// `assets/presets/fast.ron` takes the soft one. The
+    /// contacts take `contact_frequency_hz` when compression starts: stiffer springs push the
+    /// fill's overlaps out (a fraction of a micrometre), damped by `granule_damping_per_s`
+    /// long before the punch arrives.
+    pub fill_contact_frequency_hz: f64,
     /// Viscous damping of the granules' motion from compression on, 1/s (Rapier's linear and
     /// angular damping; none while the bed settles under real gravity). It damps the
     /// rattling and the collapse of force chains at rest and the release of the contacts'
@@ -185,6 +202,7 @@ impl Default for NumericsConfig {
             contact_frequency_hz: 32_000.0,
             contact_damping_ratio: 1.0,
             fill_dt_s: 2e-4,
+            fill_contact_frequency_hz: 32_000.0,
             granule_damping_per_s: 2000.0,
             unloading_damping_per_s: 20_000.0,
         }
@@ -228,9 +246,16 @@ pub struct CompressionConfig {
     pub increment_strain: f64,
     /// Steps held at each stop. Defaults to 100.
     pub hold_steps: usize,
-    /// The decelerating punch counts as at its stop once the remaining travel is below this
-    /// fraction of the compact height (the geometric approach never arrives exactly; every
-    /// factor of 10 looser saves `decel_steps * ln 10` steps per stop). Defaults to 1e-6.
+    /// The decelerating punch's smallest travel per step, as a fraction of the compact height:
+    /// the geometric approach (`remaining / decel_steps` a step) never arrives, so its last
+    /// `decel_steps` steps run at this travel onto the stop. Every factor of 10 looser saves
+    /// `decel_steps * ln 10` steps per stop. On the convergence test's 300-granule scene
+    /// (sixteen fills, default scene otherwise) 1e-5 moved the pressure at D 0.8 / 0.9 by
+    /// -0.1% / -0.3% from 1e-6's, for 22% fewer steps; 1e-4 by -2.1% / -1.4%, for 43% fewer.
+    /// The default scene keeps 1e-6 all the same: with 1e-5 the test's four-fill checks read
+    /// -5.4% / -9.8% for the stiffness and +1.6% / +5.6% for the time step (new trajectories,
+    /// the same physics: four fills do not resolve 5%), and `assets/presets/fast.ron` takes
+    /// 1e-5. Defaults to 1e-6.
     pub stop_tolerance: f64,
 }
 
@@ -428,6 +453,10 @@ impl PressConfig {
             self.numerics.contact_frequency_hz,
         )?;
         positive(
+            "numerics.fill_contact_frequency_hz",
+            self.numerics.fill_contact_frequency_hz,
+        )?;
+        positive(
             "numerics.contact_damping_ratio",
             self.numerics.contact_damping_ratio,
         )?;
@@ -457,16 +486,30 @@ impl PressConfig {
         // and 0.9 fell by 12-15% from 5 to 10, by 10-16% more from 10 to 20, and the held
         // load collapsed at 40).
         // (substeps >= 1 and f > 0 are checked above.)
-        let omega = 2.0 * PI * self.numerics.contact_frequency_hz;
         let substeps = self.numerics.substeps as f64;
-        if omega * self.numerics.dt_s / substeps > MAX_SPRING_PHASE {
-            let limit = MAX_SPRING_PHASE * substeps / omega;
-            return Err(out_of_range(
+        for (field, f, dt) in [
+            (
                 "numerics.dt_s (a substep must resolve the contact spring: 2 pi f dt / \
                  substeps <= 12)",
+                self.numerics.contact_frequency_hz,
                 self.numerics.dt_s,
-                format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
-            ));
+            ),
+            (
+                "numerics.fill_dt_s (a substep must resolve the fill's contact spring: 2 pi \
+                 fill_contact_frequency_hz fill_dt / substeps <= 12)",
+                self.numerics.fill_contact_frequency_hz,
+                self.numerics.fill_dt_s,
+            ),
+        ] {
+            let omega = 2.0 * PI * f;
+            if omega * dt / substeps > MAX_SPRING_PHASE {
+                let limit = MAX_SPRING_PHASE * substeps / omega;
+                return Err(out_of_range(
+                    field,
+                    dt,
+                    format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
+                ));
+            }
         }
         match self.compression.loading {
             Loading::Displacement { speed_mm_per_s } => {
@@ -664,6 +707,13 @@ impl PressConfig {
     }
 }
 
+/// Rapier's contact softness: `f` for contacts between dynamic bodies, `2 f` against fixed
+/// and kinematic ones (the die and the punches).
+fn set_contact_frequency(ip: &mut IntegrationParameters, f: f64, damping_ratio: f64) {
+    ip.contact_softness = SpringCoefficients::new(f as Real, damping_ratio as Real);
+    ip.static_contact_softness = SpringCoefficients::new(2.0 * f as Real, damping_ratio as Real);
+}
+
 /// A small deterministic generator (SplitMix64), so runs repeat exactly on any machine.
 struct SplitMix(u64);
 
@@ -842,14 +892,7 @@ impl Press {
         ip.dt = n.fill_dt_s as Real;
         ip.length_unit = (2e-3 * config.granules.mean_radius_mm) as Real;
         ip.num_solver_iterations = n.substeps;
-        ip.contact_softness = SpringCoefficients::new(
-            n.contact_frequency_hz as Real,
-            n.contact_damping_ratio as Real,
-        );
-        ip.static_contact_softness = SpringCoefficients::new(
-            2.0 * n.contact_frequency_hz as Real,
-            n.contact_damping_ratio as Real,
-        );
+        set_contact_frequency(ip, n.fill_contact_frequency_hz, n.contact_damping_ratio);
         ip.normalized_max_corrective_velocity = 1000.0;
         world.gravity = Vector::new(0.0, -9.81, 0.0);
 
@@ -1226,7 +1269,13 @@ impl Press {
 
         // ---- compression: gravity scaled with the forces, the law thawed ----
         self.world.gravity = Vector::new(0.0, (-9.81 * self.scale) as Real, 0.0);
-        self.world.integration_parameters.dt = self.config.numerics.dt_s as Real;
+        let n = self.config.numerics;
+        self.world.integration_parameters.dt = n.dt_s as Real;
+        set_contact_frequency(
+            &mut self.world.integration_parameters,
+            n.contact_frequency_hz,
+            n.contact_damping_ratio,
+        );
         self.powder.set_frozen(false);
         self.damp_granules(self.config.numerics.granule_damping_per_s);
         self.compression_start = self.step;
