@@ -56,10 +56,12 @@ fn densifies_balances_and_recovers() {
     assert!(last.mean_alpha > 0.55);
     assert!(outcome.max_punch_pressure_mpa >= 60.0);
     // The stroke ends on its 60 MPa target, not up to an increment (8% of the height) past
-    // it: the last increment is aimed 2% past the target by a secant on the held curve, so
-    // it is shorter than a full one, and it lands within the scatter of single held points
-    // on 300 granules and the secant's error (the f32 build lands at 60.3 MPa after a 2.1%
-    // step from 59.0, the f64 build at 66.5 after a 6.7% step from 52.2).
+    // it: the last increment is aimed 2% past the target by a secant through the two held
+    // points before it (`ln P` against `D`), shortened when the secant says a full increment
+    // would go further, so it lands within the scatter of single held points on 300 granules
+    // and the secant's error (the f32 build landed at 60.3 MPa after a 2.1% step from 59.0,
+    // and, since the fill settles with soft contacts, at 61.9 after a full step from 49.1
+    // the secant put just past the target; the f64 build at 66.5 after a 6.7% step from 52.2).
     let before = loading[loading.len() - 2];
     let (p_before, p_last) = (before.punch_pressure_mpa, last.punch_pressure_mpa);
     let strain = 1.0 - last.compact_height_mm / before.compact_height_mm;
@@ -70,11 +72,29 @@ fn densifies_balances_and_recovers() {
         p_before < 60.0 && (60.0..72.0).contains(&p_last),
         "{p_before} -> {p_last}"
     );
-    // A full increment is 0.08 to the stop tolerance (1e-6 of the height).
-    assert!(
-        strain < 0.079,
-        "last increment not shortened: strain {strain}"
+    // The secant's density, from the held points the press saw before the last increment,
+    // against a full increment's (the height x 0.92).
+    let a = loading[loading.len() - 3];
+    let aim = 1.02 * 60.0;
+    let d_secant = before.relative_density
+        + (aim / p_before).ln() * (before.relative_density - a.relative_density)
+            / (p_before / a.punch_pressure_mpa).ln();
+    let d_full = before.relative_density / 0.92;
+    eprintln!(
+        "secant aims at D {d_secant:.4}, a full increment reaches {d_full:.4}, landed at {:.4}",
+        last.relative_density
     );
+    if d_secant < d_full {
+        // Shortened onto the secant's density (to the f32 round-off of the positions).
+        assert!(
+            (last.relative_density - d_secant).abs() < 1e-4 * d_secant,
+            "last increment not shortened onto the secant: D {} against {d_secant}",
+            last.relative_density
+        );
+    } else {
+        // A full increment, to the stop tolerance (1e-5 of the height).
+        assert!((strain - 0.08).abs() < 1e-4, "strain {strain}");
+    }
 
     // No granule leaves the die before ejection.
     for r in &rows {
