@@ -167,8 +167,9 @@ pub struct NumericsConfig {
     /// Natural frequency of the contacts during fill and settle, Hz (twice this against
     /// fixed bodies). Defaults to 32000, the compression's. Softer fill contacts are a speed
     /// knob: at the fill's step the compression's springs are not resolved (`2 pi f fill_dt /
-    /// substeps` = 10) and keep the default bed rattling at 2 mm/s rms, four times the settle
-    /// criterion, creeping down like a tapped bed until `settle_steps` (3,000). At 3000 Hz
+    /// substeps` = 10) and keep the default 2,000-granule bed rattling at 2 mm/s rms, four
+    /// times the settle criterion, creeping down like a tapped bed until `settle_steps`
+    /// (3,000; the tests' 300-granule beds settle either way, in 500 steps). At 3000 Hz
     /// (a phase of 0.9; the springs carry only the bed's weight, at an overlap near 1e-3 of
     /// the radius) the default bed settles in 450 steps, to a looser fill (D 0.253 against
     /// 0.260); with `stop_tolerance` 1e-5 too the default run took 11,863 steps and 141 s
@@ -486,30 +487,18 @@ impl PressConfig {
         // and 0.9 fell by 12-15% from 5 to 10, by 10-16% more from 10 to 20, and the held
         // load collapsed at 40).
         // (substeps >= 1 and f > 0 are checked above.)
+        // Not the fill's: settling needs no accuracy, and the default scene's own fill runs at
+        // 10 (20 with two substeps), rattling but sound.
+        let omega = 2.0 * PI * self.numerics.contact_frequency_hz;
         let substeps = self.numerics.substeps as f64;
-        for (field, f, dt) in [
-            (
+        if omega * self.numerics.dt_s / substeps > MAX_SPRING_PHASE {
+            let limit = MAX_SPRING_PHASE * substeps / omega;
+            return Err(out_of_range(
                 "numerics.dt_s (a substep must resolve the contact spring: 2 pi f dt / \
                  substeps <= 12)",
-                self.numerics.contact_frequency_hz,
                 self.numerics.dt_s,
-            ),
-            (
-                "numerics.fill_dt_s (a substep must resolve the fill's contact spring: 2 pi \
-                 fill_contact_frequency_hz fill_dt / substeps <= 12)",
-                self.numerics.fill_contact_frequency_hz,
-                self.numerics.fill_dt_s,
-            ),
-        ] {
-            let omega = 2.0 * PI * f;
-            if omega * dt / substeps > MAX_SPRING_PHASE {
-                let limit = MAX_SPRING_PHASE * substeps / omega;
-                return Err(out_of_range(
-                    field,
-                    dt,
-                    format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
-                ));
-            }
+                format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
+            ));
         }
         match self.compression.loading {
             Loading::Displacement { speed_mm_per_s } => {

@@ -688,23 +688,13 @@ fn time_step_too_large_for_the_contacts_is_refused() {
 }
 
 #[test]
-fn fill_contacts_a_substep_cannot_resolve_are_refused() {
-    // The fill's springs have their own frequency and step: 2 pi f fill_dt / substeps <= 12
-    // holds for them too (100 kHz at 2e-4 s and four substeps is 31).
-    let mut c = small();
-    c.numerics.fill_contact_frequency_hz = 1e5;
-    assert_refused_because(
-        c,
-        "numerics.fill_dt_s",
-        2e-4,
-        "s at this contact frequency and substep count",
-    );
-    for f in [0.0, -1.0, f64::NAN] {
+fn fill_contact_frequency_out_of_range_is_refused() {
+    for f in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         let mut c = small();
         c.numerics.fill_contact_frequency_hz = f;
         let e = Press::new(c)
             .err()
-            .expect("a fill frequency <= 0 is refused");
+            .expect("a fill frequency out of (0, inf) is refused");
         assert!(
             e.to_string().contains("numerics.fill_contact_frequency_hz"),
             "{e}"
