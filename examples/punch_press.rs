@@ -9,7 +9,8 @@
 //! - `compaction.csv`: one row per recorded step (the `converged` column marks the rows
 //!   recorded with the punch at rest after a hold: those are the converged points);
 //! - `summary.json`: final and maximum values, Heckel and Kawakita fits, elastic recovery,
-//!   ejection force, counts, wall time;
+//!   ejection force, counts, wall time, and the steps and wall time of each phase (`phases`:
+//!   where a run's time goes, to see what a speed knob can save);
 //! - `density_vs_pressure.png`, `heckel.png`, `force_vs_displacement.png`;
 //! - with `--vtk-every N`, `vtk/granules_<step>.vtk` snapshots for ParaView (Glyph by radius).
 
@@ -58,6 +59,17 @@ struct Summary {
     granules: usize,
     steps: usize,
     wall_time_s: f64,
+    /// Steps and wall time of each phase, in run order (the scene's build is the rest of
+    /// `wall_time_s`).
+    phases: Vec<PhaseCost>,
+}
+
+/// What one phase cost.
+#[derive(Serialize, Debug, Clone, Copy)]
+struct PhaseCost {
+    phase: Phase,
+    steps: usize,
+    wall_time_s: f64,
 }
 
 fn main() -> ExitCode {
@@ -97,7 +109,8 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     bar.set_style(ProgressStyle::with_template(
         "{spinner} {elapsed} step {pos} {msg}",
     )?);
-    let result = simulate(&mut press, &bar, args.vtk_every, &scratch);
+    let mut phases = Vec::new();
+    let result = simulate(&mut press, &bar, args.vtk_every, &scratch, &mut phases);
     bar.finish_and_clear();
     let outcome = match result {
         Ok(o) => o,
@@ -128,6 +141,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         granules: outcome.granules.1,
         steps: outcome.steps,
         wall_time_s: started.elapsed().as_secs_f64(),
+        phases,
         outcome,
         heckel,
         kawakita,
@@ -145,12 +159,14 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Runs every enabled phase with a progress bar and VTK snapshots.
+/// Runs every enabled phase with a progress bar and VTK snapshots, and counts each phase's
+/// steps and wall time into `phases`.
 fn simulate(
     press: &mut Press,
     bar: &ProgressBar,
     vtk_every: Option<usize>,
     out: &Path,
+    phases: &mut Vec<PhaseCost>,
 ) -> Result<PressOutcome, Box<dyn std::error::Error>> {
     let mut vtk_error = None;
     let mut snapshot = |press: &Press| {
@@ -162,7 +178,23 @@ fn simulate(
             vtk_error.get_or_insert(e);
         }
     };
+    let mut clock = Instant::now();
     let outcome = press.run(|press, phase| {
+        // Each step is charged to the phase it ran in (the call comes after the step).
+        let now = Instant::now();
+        let dt = (now - clock).as_secs_f64();
+        clock = now;
+        match phases.last_mut() {
+            Some(c) if c.phase == phase => {
+                c.steps += 1;
+                c.wall_time_s += dt;
+            }
+            _ => phases.push(PhaseCost {
+                phase,
+                steps: 1,
+                wall_time_s: dt,
+            }),
+        }
         bar.set_position(press.steps() as u64);
         bar.set_message(format!("{phase:?}"));
         if vtk_every.is_some_and(|n| press.steps().is_multiple_of(n)) {
@@ -329,5 +361,11 @@ fn print_summary(s: &Summary, out: &Path) {
         "  max overlap / radius         {:.2} %",
         100.0 * o.max_overlap
     );
+    let phases: Vec<String> = s
+        .phases
+        .iter()
+        .map(|c| format!("{:?} {} steps {:.1} s", c.phase, c.steps, c.wall_time_s).to_lowercase())
+        .collect();
+    println!("  phases                       {}", phases.join(", "));
     println!("  results in {}", out.display());
 }

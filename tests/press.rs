@@ -296,6 +296,24 @@ fn example_runs_end_to_end_and_its_files_parse() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["granules"], 200);
     assert!(summary["outcome"]["ejection_force_n"].as_f64().unwrap() >= 0.0);
+    // Every step is charged to one phase, in run order, within the run's wall time.
+    let phases = summary["phases"].as_array().expect("phases");
+    let names: Vec<&str> = phases
+        .iter()
+        .map(|c| c["phase"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        ["fill", "compression", "dwell", "unloading", "ejection"]
+    );
+    let steps: u64 = phases.iter().map(|c| c["steps"].as_u64().unwrap()).sum();
+    assert_eq!(steps, summary["steps"].as_u64().unwrap());
+    let charged: f64 = phases
+        .iter()
+        .map(|c| c["wall_time_s"].as_f64().unwrap())
+        .inspect(|&t| assert!(t > 0.0))
+        .sum();
+    assert!(charged <= summary["wall_time_s"].as_f64().unwrap());
     for png in [
         "density_vs_pressure.png",
         "heckel.png",
