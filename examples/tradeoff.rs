@@ -37,6 +37,7 @@
 //! | `reference`, `reference_half` | above |
 //! | `default` | none |
 //! | `travel_x2`, `travel_half` | speed x 2 / x 0.5, deceleration and hold steps / 2 / x 2 |
+//! | `fast_preset` | `travel_x2`, with the fill's contacts at 3000 Hz and `compression.stop_tolerance` 1e-5: `assets/presets/fast.ron` on the study's scene |
 //! | `dt_half` | `numerics.dt_s` / 2, deceleration, hold and dwell steps x 2, same speed (so the travel per step halves too) |
 //! | `substeps_2`, `substeps_8` | `numerics.substeps` 2 / 8 |
 //! | `stiffness_x2`, `stiffness_half` | `numerics.contact_frequency_hz` x / / sqrt 2 (contact stiffness x 2 / / 2) at the `default` run's force scale |
@@ -314,6 +315,18 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
         Variant::new("default", "the scene as it is".into(), |_| {}),
         Variant::new("travel_x2", travel(2.0), |c| scale_travel(c, 2.0)),
         Variant::new("travel_half", travel(0.5), |c| scale_travel(c, 0.5)),
+        Variant::new(
+            "fast_preset",
+            format!(
+                "{}, fill contacts 3000 Hz, stop_tolerance 1e-5 (assets/presets/fast.ron)",
+                travel(2.0)
+            ),
+            |c| {
+                scale_travel(c, 2.0);
+                c.numerics.fill_contact_frequency_hz = Some(3000.0);
+                c.compression.stop_tolerance = 1e-5;
+            },
+        ),
         Variant::new(
             "dt_half",
             format!(

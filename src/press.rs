@@ -165,23 +165,24 @@ pub struct NumericsConfig {
     /// 2e-4.
     pub fill_dt_s: f64,
     /// Natural frequency of the contacts during fill and settle, Hz (twice this against
-    /// fixed bodies). Defaults to 32000, the compression's. Softer fill contacts are a speed
-    /// knob: at the fill's step the compression's springs are not resolved (`2 pi f fill_dt /
-    /// substeps` = 10) and keep the default 2,000-granule bed rattling at 2 mm/s rms, four
-    /// times the settle criterion, creeping down like a tapped bed until `settle_steps`
-    /// (3,000; the tests' 300-granule beds settle either way, in 500 steps). At 3000 Hz
-    /// (a phase of 0.9; the springs carry only the bed's weight, at an overlap near 1e-3 of
-    /// the radius) the default bed settles in 450 steps, to a looser fill (D 0.253 against
-    /// 0.260); with `stop_tolerance` 1e-5 too the default run took 11,863 steps and 141 s
-    /// instead of 16,625 and 170 s. On that looser bed the convergence test's curve moved more
-    /// with the punch travel per step halved: +4.6% / +8.0% at D 0.8 / 0.9 over sixteen fills
-    /// (+5.9% / +9.5% over the test's four; the standard error at D 0.9 is about 3%),
-    /// against +4.0% / +1.8%; so the default scene keeps the stiff fill and
-    /// `assets/presets/fast.ron` takes the soft one. The
-    /// contacts take `contact_frequency_hz` when compression starts: stiffer springs push the
-    /// fill's overlaps out (a fraction of a micrometre), damped by `granule_damping_per_s`
-    /// long before the punch arrives.
-    pub fill_contact_frequency_hz: f64,
+    /// fixed bodies); `None`, the default, is `contact_frequency_hz` (so a study that
+    /// stiffens the contacts stiffens the fill's too, as before this field existed).
+    ///
+    /// Softer fill contacts are a speed knob. At the fill's step the compression's springs are
+    /// not resolved (`2 pi f fill_dt / substeps` = 10) and keep the default 2,000-granule bed
+    /// rattling at 2 mm/s rms, four times the settle criterion, creeping down like a tapped
+    /// bed until `settle_steps` (3,000; the tests' 300-granule beds settle either way, in 500
+    /// steps). At 3000 Hz (a phase of 0.9; the springs carry only the bed's weight, at an
+    /// overlap near 1e-3 of the radius) the default bed settles in 450 steps, to a looser fill
+    /// (D 0.253 against 0.260); with `stop_tolerance` 1e-5 too the default run took 11,863
+    /// steps and 141 s instead of 16,625 and 170 s. On that looser bed the convergence test's
+    /// curve moved more with the punch travel per step halved: +4.6% / +8.0% at D 0.8 / 0.9
+    /// over sixteen fills (+5.9% / +9.5% over the test's four; the standard error at D 0.9 is
+    /// about 3%), against +4.0% / +1.8%; so the default scene keeps the stiff fill and
+    /// `assets/presets/fast.ron` takes the soft one. The contacts take `contact_frequency_hz`
+    /// when compression starts: stiffer springs push the fill's overlaps out (a fraction of a
+    /// micrometre), damped by `granule_damping_per_s` long before the punch arrives.
+    pub fill_contact_frequency_hz: Option<f64>,
     /// Viscous damping of the granules' motion from compression on, 1/s (Rapier's linear and
     /// angular damping; none while the bed settles under real gravity). It damps the
     /// rattling and the collapse of force chains at rest and the release of the contacts'
@@ -203,7 +204,7 @@ impl Default for NumericsConfig {
             contact_frequency_hz: 32_000.0,
             contact_damping_ratio: 1.0,
             fill_dt_s: 2e-4,
-            fill_contact_frequency_hz: 32_000.0,
+            fill_contact_frequency_hz: None,
             granule_damping_per_s: 2000.0,
             unloading_damping_per_s: 20_000.0,
         }
@@ -453,10 +454,9 @@ impl PressConfig {
             "numerics.contact_frequency_hz",
             self.numerics.contact_frequency_hz,
         )?;
-        positive(
-            "numerics.fill_contact_frequency_hz",
-            self.numerics.fill_contact_frequency_hz,
-        )?;
+        if let Some(f) = self.numerics.fill_contact_frequency_hz {
+            positive("numerics.fill_contact_frequency_hz", f)?;
+        }
         positive(
             "numerics.contact_damping_ratio",
             self.numerics.contact_damping_ratio,
@@ -881,7 +881,12 @@ impl Press {
         ip.dt = n.fill_dt_s as Real;
         ip.length_unit = (2e-3 * config.granules.mean_radius_mm) as Real;
         ip.num_solver_iterations = n.substeps;
-        set_contact_frequency(ip, n.fill_contact_frequency_hz, n.contact_damping_ratio);
+        set_contact_frequency(
+            ip,
+            n.fill_contact_frequency_hz
+                .unwrap_or(n.contact_frequency_hz),
+            n.contact_damping_ratio,
+        );
         ip.normalized_max_corrective_velocity = 1000.0;
         world.gravity = Vector::new(0.0, -9.81, 0.0);
 

@@ -286,7 +286,8 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
     // "balanced" is the default scene as it is.
     assert_eq!(load("balanced"), default);
     // The presets differ from it only in the punch travel per step (speed, deceleration and
-    // hold steps) and, for "accurate", the resize tolerance.
+    // hold steps), for "accurate" the resize tolerance, and for "fast" the fill's soft
+    // contacts and the approach's stop tolerance (the trade-off study's `fast_preset`).
     let travel = |c: &PressConfig| match c.compression.loading {
         Loading::Displacement { speed_mm_per_s } => speed_mm_per_s * c.numerics.dt_s,
         Loading::Force { .. } => panic!("the presets are displacement-driven"),
@@ -299,9 +300,18 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
         same.compression.decel_steps = default.compression.decel_steps;
         same.compression.hold_steps = default.compression.hold_steps;
         same.coupling.resize_tolerance = default.coupling.resize_tolerance;
+        same.numerics.fill_contact_frequency_hz = default.numerics.fill_contact_frequency_hz;
+        same.compression.stop_tolerance = default.compression.stop_tolerance;
         assert_eq!(same, default);
     }
     assert_eq!(accurate.coupling.resize_tolerance, 0.0);
+    assert_eq!(accurate.numerics, default.numerics);
+    assert_eq!(
+        accurate.compression.stop_tolerance,
+        default.compression.stop_tolerance
+    );
+    assert_eq!(fast.numerics.fill_contact_frequency_hz, Some(3000.0));
+    assert_eq!(fast.compression.stop_tolerance, 1e-5);
 }
 
 #[test]

@@ -691,7 +691,7 @@ fn time_step_too_large_for_the_contacts_is_refused() {
 fn fill_contact_frequency_out_of_range_is_refused() {
     for f in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         let mut c = small();
-        c.numerics.fill_contact_frequency_hz = f;
+        c.numerics.fill_contact_frequency_hz = Some(f);
         let e = Press::new(c)
             .err()
             .expect("a fill frequency out of (0, inf) is refused");
