@@ -255,7 +255,7 @@ pub struct CompressionConfig {
     /// (sixteen fills, default scene otherwise) 1e-5 moved the pressure at D 0.8 / 0.9 by
     /// -0.1% / -0.3% from 1e-6's, for 22% fewer steps; 1e-4 by -2.1% / -1.4%, for 43% fewer.
     /// The default scene keeps 1e-6 all the same: with 1e-5 the test's four-fill checks read
-    /// -5.4% / -9.8% for the stiffness and +1.6% / +5.6% for the time step (new trajectories,
+    /// -6.3% / -4.3% for the stiffness and +1.6% / +5.6% for the time step (new trajectories,
     /// the same physics: four fills do not resolve 5%), and `assets/presets/fast.ron` takes
     /// 1e-5. Defaults to 1e-6.
     pub stop_tolerance: f64,
