@@ -310,6 +310,17 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
         accurate.compression.stop_tolerance,
         default.compression.stop_tolerance
     );
+    // "fast" is what the trade-off study's `fast_preset` variant builds: travel x 2 (speed x 2,
+    // deceleration and hold steps / 2), the soft fill and the looser stop.
+    assert_eq!(travel(&fast), 2.0 * travel(&default));
+    assert_eq!(
+        2 * fast.compression.decel_steps,
+        default.compression.decel_steps
+    );
+    assert_eq!(
+        2 * fast.compression.hold_steps,
+        default.compression.hold_steps
+    );
     assert_eq!(fast.numerics.fill_contact_frequency_hz, Some(3000.0));
     assert_eq!(fast.compression.stop_tolerance, 1e-5);
 }

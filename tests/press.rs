@@ -3,7 +3,9 @@
 #![cfg(feature = "report")]
 
 use rapier_powder::Hardening;
-use rapier_powder::press::{Phase, Press, PressConfig, PressOutcome, PressRow};
+use rapier_powder::press::{
+    Phase, Press, PressConfig, PressOutcome, PressRow, TARGET_PRESSURE_AIM,
+};
 
 /// The default scene with 300 granules and a short stroke to 60 MPa.
 fn small() -> PressConfig {
@@ -59,9 +61,10 @@ fn densifies_balances_and_recovers() {
     // it: the last increment is aimed 2% past the target by a secant through the two held
     // points before it (`ln P` against `D`), shortened when the secant says a full increment
     // would go further, so it lands within the scatter of single held points on 300 granules
-    // and the secant's error (the f32 build landed at 60.3 MPa after a 2.1% step from 59.0,
-    // and, since the fill settles with soft contacts, at 61.9 after a full step from 49.1
-    // the secant put just past the target; the f64 build at 66.5 after a 6.7% step from 52.2).
+    // and the secant's error (the f32 build lands at 60.3 MPa after a 2.1% step from 59.0,
+    // the f64 build at 66.5 after a 6.7% step from 52.2; a fill on soft contacts,
+    // `fill_contact_frequency_hz` 3000, landed at 61.9 after a full step from 49.1, the
+    // secant having put the target just past it).
     let before = loading[loading.len() - 2];
     let (p_before, p_last) = (before.punch_pressure_mpa, last.punch_pressure_mpa);
     let strain = 1.0 - last.compact_height_mm / before.compact_height_mm;
@@ -75,7 +78,7 @@ fn densifies_balances_and_recovers() {
     // The secant's density, from the held points the press saw before the last increment,
     // against a full increment's (the height x 0.92).
     let a = loading[loading.len() - 3];
-    let aim = 1.02 * 60.0;
+    let aim = (1.0 + TARGET_PRESSURE_AIM) * 60.0;
     let d_secant = before.relative_density
         + (aim / p_before).ln() * (before.relative_density - a.relative_density)
             / (p_before / a.punch_pressure_mpa).ln();
@@ -92,7 +95,7 @@ fn densifies_balances_and_recovers() {
             last.relative_density
         );
     } else {
-        // A full increment, to the stop tolerance (1e-5 of the height).
+        // A full increment, to the stop tolerance (1e-6 of the height).
         assert!((strain - 0.08).abs() < 1e-4, "strain {strain}");
     }
 
