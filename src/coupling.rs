@@ -39,7 +39,13 @@
 //! stepped with `p(da)`. The granule's `pressure.max` becomes the hardened yield state (the
 //! old maximum plus `da / c`), not the largest pressure measured. The same root finding
 //! applies on the elastic branch (`elastic_dilation`, where `da < 0` and the granule grows
-//! back into its contacts). `K` (see [`crate::pressure`]) is the contact springs' stiffness:
+//! back into its contacts). `K` (see [`crate::pressure`]) is the relief the shrink gets, a
+//! fraction `kappa` ([`CouplingConfig::relief_factor`]) of what it would get if the granule
+//! and its granule neighbours shrank alike and nothing else moved: the bed closes in behind a
+//! shrinking granule within the step. The update is then a relaxation over steps towards the
+//! plastic equilibrium of each punch position, and `kappa` its factor: it sets how many steps
+//! the bed needs to get there, not where it gets (too small, and a granule shrinks past its
+//! equilibrium; irreversibly, since alpha never falls back). `K` sums the contact springs' stiffness:
 //! Rapier contacts are springs `k = m_eff (2 pi f)^2` plus a dashpot, and `F` is by default
 //! the springs' elastic force `sum k_ij delta_ij` ([`LawForce::Spring`]): then `F(da)` is
 //! exactly what the springs carry after the shrink, and a moving contact's dashpot force,
@@ -146,6 +152,19 @@ pub struct CouplingConfig {
     /// Solve the coupled update (return mapping); off gives the explicit scheme (the law fed
     /// the pressure measured before the shrink), for comparison. Defaults to true.
     pub return_mapping: bool,
+    /// The return mapping's relief stiffness as a fraction `kappa` of the relief a granule's
+    /// shrink would get if it and its granule neighbours shrank alike within the step and
+    /// nothing else moved: `K_i = kappa sum_j k_ij (1 + [j is a granule])` (see
+    /// [`crate::pressure`]). The bed closes in behind a shrinking granule within the same
+    /// step, so the relief it gets is less than that; `kappa` sets how many steps the bed
+    /// takes to reach the plastic equilibrium of a punch position, not that equilibrium.
+    /// Range (0, 1]. Defaults to 0.5: on the punch press's convergence scene (300 granules,
+    /// sixteen fills) the held curve at D 0.8 moved -4.5% when its stops were halved in length
+    /// (deceleration 30 and hold 40 steps instead of 60 and 80), against -8.4% at 1, and sat
+    /// 2.4% higher at the full stops (the plastic equilibrium is reached in fewer steps); 0.35 still
+    /// converged, 0.25 did not (every granule shrinking past its equilibrium, the curve 36%
+    /// low): 0.5 keeps a factor of two from that edge.
+    pub relief_factor: f64,
     /// Granule count from which the law runs on rayon's thread pool.
     /// Defaults to 2048.
     pub parallel_threshold: usize,
@@ -162,6 +181,7 @@ impl Default for CouplingConfig {
             resize_tolerance: 1e-5,
             law_force: LawForce::Spring,
             return_mapping: true,
+            relief_factor: 0.5,
             parallel_threshold: 2048,
             max_overlap_warning: 0.05,
         }
@@ -183,6 +203,13 @@ impl CouplingConfig {
                 field: "coupling.resize_tolerance".into(),
                 value: self.resize_tolerance,
                 allowed: "[0, inf)".into(),
+            });
+        }
+        if !(self.relief_factor > 0.0 && self.relief_factor <= 1.0) {
+            return Err(PowderError::OutOfRange {
+                field: "coupling.relief_factor".into(),
+                value: self.relief_factor,
+                allowed: "(0, 1]".into(),
             });
         }
         if !(self.max_overlap_warning.is_finite() && self.max_overlap_warning > 0.0) {
@@ -560,6 +587,7 @@ impl PowderPipeline {
             bodies,
             params,
             self.config.law_force,
+            self.config.relief_factor,
             &mut self.force,
             &mut self.stiffness,
             &mut self.candidates,
@@ -1029,6 +1057,7 @@ mod tests {
                     bo,
                     params,
                     law_force,
+                    1.0,
                     &mut fa,
                     &mut ka,
                     &mut scratch,
@@ -1040,6 +1069,7 @@ mod tests {
                     bo,
                     params,
                     law_force,
+                    1.0,
                     &mut fb,
                     &mut kb,
                     &mut scratch,

@@ -12,7 +12,7 @@
 //! | pair elastic force | `S_ij = k_ij delta_ij`, `delta_ij` the overlap at the end of the step | N |
 //! | granule force sum | `F_i = sum_j S_ij` ([`LawForce::Spring`], default) or `sum_j F_ij` ([`LawForce::Impulse`]), compression positive | N |
 //! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`) | N/m |
-//! | relief stiffness | `K_i = sum_j k_ij (1 + [j is a granule])` | N/m |
+//! | relief stiffness | `K_i = kappa sum_j k_ij (1 + [j is a granule])`, `kappa` = [`CouplingConfig::relief_factor`](crate::CouplingConfig::relief_factor) | N/m |
 //! | overlap | `r_i + r_j - |c_i - c_j|` for two balls, else `max(0, -(x2 - x1) . n)` of the solver contact points; over the smaller granule radius | - |
 //! | force on a boundary collider | `sum (impulse n + friction impulse) / dt` (friction: substeps x the last substep's, see below) | N |
 //!
@@ -28,7 +28,8 @@
 //! granules compact under the dashpot's share too, and on a 300-granule tablet pressed at
 //! 40 mm/s the held punch pressure at D = 0.8 and 0.9 came out 20% lower. `K_i` is what the
 //! granule's own shrink `dr` relieves: each contact loses `k_ij dr`, twice that when the
-//! neighbour is a granule that shrinks alike in the same step.
+//! neighbour is a granule that shrinks alike in the same step, if nothing else moves; the bed
+//! closes in behind the shrink, so the return mapping takes the fraction `kappa` of it.
 //!
 //! ## Reading only the pairs that can touch
 //!
@@ -182,6 +183,7 @@ struct PairContext<'a> {
     substeps: Real,
     per_point_friction: bool,
     spring: bool,
+    relief_factor: f64,
 }
 
 /// Reads one pair's solver contacts (`None` when they carry nothing the gather needs).
@@ -300,9 +302,9 @@ fn read_pair(
     // `2 zeta sqrt(k m_eff)`, see `SpringCoefficients::cfm_coeff`).
     let law_force = if cx.spring { k * deepest } else { normal_force };
     let relief = if g1.is_some() && g2.is_some() {
-        2.0 * k
+        2.0 * cx.relief_factor * k
     } else {
-        k
+        cx.relief_factor * k
     };
     // A boundary collider gets the force the granule pushes it with: the impulse on
     // collider 1 is along -normal, on collider 2 along +normal.
@@ -358,6 +360,7 @@ pub(crate) fn gather(
     bodies: &RigidBodySet,
     params: &IntegrationParameters,
     law_force: LawForce,
+    relief_factor: f64,
     force: &mut [f64],
     stiffness: &mut [f64],
     candidates: &mut Vec<[u32; 3]>,
@@ -379,6 +382,7 @@ pub(crate) fn gather(
         substeps: params.num_solver_iterations.max(1) as Real,
         per_point_friction: params.friction_model == FrictionModel::Coulomb,
         spring: law_force == LawForce::Spring,
+        relief_factor,
     };
     // Beyond the prediction distance a pair gets no new solver contact, and a recycled
     // pair keeps its old ones only while its pose drifts less than the recycle distance.

@@ -34,13 +34,22 @@ fn punch_force_equals_what_the_granules_carry() {
     let applied: Real = 20.0;
     w.bodies[bed.punch_body].add_force(Vector::new(0.0, -applied, 0.0), true);
     let mut max_alpha = 0.0f64;
-    for _ in 0..6000 {
+    // A bed under a constant load creeps in bursts (a force chain gives way, the punch
+    // follows: 1.5e-4 m/s at step 6,000 of one run, 2e-5 a thousand steps on), so the
+    // balance is read once the punch has been at rest for 200 steps, from step 6,000 on.
+    let mut at_rest = 0;
+    let mut steps = 0;
+    while steps < 6000 || at_rest < 200 {
         common::step(&mut w, &mut powder);
         max_alpha = max_alpha.max(powder.totals().max_alpha);
+        steps += 1;
+        let v = w.bodies[bed.punch_body].linvel();
+        at_rest = if v.length() < 1e-4 { at_rest + 1 } else { 0 };
+        assert!(
+            steps < 20_000,
+            "punch still moving at {v:?} after {steps} steps"
+        );
     }
-    // Still at rest: the punch has stopped.
-    let v = w.bodies[bed.punch_body].linvel();
-    assert!(v.length() < 1e-4, "punch still moving at {v:?}");
     assert!(
         max_alpha > 0.55,
         "the bed compacted (max alpha {max_alpha})"

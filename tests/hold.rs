@@ -1,6 +1,7 @@
 //! Hold: a kinematic punch compacts a confined bed, decelerates onto its stop and holds.
-//! The held punch keeps its force (the coupled update does not overshoot), and the
-//! step-to-step force noise during steady compaction is small.
+//! The held punch keeps its force to 10% at the default relief (0.5, which relaxes it by 4.6%
+//! over 1,000 held steps) and to 1% at the full relief, and the step-to-step force noise during
+//! steady compaction is small; the explicit scheme overshoots.
 #![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
@@ -14,12 +15,13 @@ struct Press {
     max_alpha: f64,
 }
 
-fn press(return_mapping: bool) -> Press {
+fn press(return_mapping: bool, relief_factor: f64) -> Press {
     let mut w = common::world(5e-4, 400.0, 0.0);
     let config = CouplingConfig {
         force_scale: 1e-4,
         radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
         return_mapping,
+        relief_factor,
         ..CouplingConfig::default()
     };
     let settings = Settings {
@@ -84,7 +86,7 @@ fn press(return_mapping: bool) -> Press {
 
 #[test]
 fn held_punch_keeps_its_load() {
-    let run = press(true);
+    let run = press(true, CouplingConfig::default().relief_factor);
     assert!(
         run.max_alpha > 0.6,
         "the bed compacted (max alpha {})",
@@ -97,6 +99,18 @@ fn held_punch_keeps_its_load() {
     assert!(
         (f_end - f_hold).abs() < 0.1 * f_hold,
         "held force went from {f_hold} to {f_end}"
+    );
+    // The default relief (0.5) takes half of what the bed's granules give when they all
+    // yield alike, as they do under a held punch: each held step they shrink a little past
+    // their equilibrium and the load relaxes (measured 4.6% over the 1,000 steps). With the
+    // full relief the held punch keeps it (+0.2% measured, from a stop 23% lower: 10.8 N
+    // against 14.0 N, the full relief's slower approach to each equilibrium).
+    let full = press(true, 1.0);
+    let (f0, f1) = (full.forces[full.hold_start], *full.forces.last().unwrap());
+    eprintln!("relief 1: force at stop {f0:.3} N, after 1000 held steps {f1:.3} N");
+    assert!(
+        (f1 - f0).abs() < 0.01 * f0,
+        "held force went from {f0} to {f1}"
     );
 
     // Step-to-step noise while compacting: rms of the relative change (measured 0.0055 over
@@ -125,8 +139,9 @@ fn force_noise(run: &Press) -> f64 {
 /// stroke; on the springs it ends near it (11.6 N against 10.8 N), noisily.
 #[test]
 fn explicit_scheme_overshoots() {
-    let coupled = press(true);
-    let explicit = press(false);
+    let relief = CouplingConfig::default().relief_factor;
+    let coupled = press(true, relief);
+    let explicit = press(false, relief);
     let (nc, ne) = (force_noise(&coupled), force_noise(&explicit));
     eprintln!("force noise: coupled {nc:.4}, explicit {ne:.4}");
     assert!(ne > 5.0 * nc, "explicit noise {ne} vs coupled {nc}");
