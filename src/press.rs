@@ -14,7 +14,7 @@
 //! | phase | what happens | ends when |
 //! |---|---|---|
 //! | fill | granules placed and settled, law frozen, real gravity, contacts at `fill_contact_frequency_hz` | the rms granule speed is below 1% of `sqrt(g r)`, or `settle_steps` |
-//! | compression | stop-and-go: the upper punch advances by `increment_strain` of the height, decelerates to rest, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density (the last increment is shortened to end on it: see [`TARGET_PRESSURE_AIM`]) |
+//! | compression | stop-and-go: the upper punch advances by `increment_strain` of the height (or `increment_heckel` along `ln(1 / (1 - D))` where that is more), decelerates to rest, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density (the last increment is shortened to end on it: see [`TARGET_PRESSURE_AIM`]) |
 //! | dwell | upper punch held | `dwell_steps` |
 //! | unloading | upper punch retracts | it has left the compact |
 //! | ejection | lower punch pushes the tablet up and out | the tablet's bottom is above the die |
@@ -165,23 +165,19 @@ pub struct NumericsConfig {
     /// 2e-4.
     pub fill_dt_s: f64,
     /// Natural frequency of the contacts during fill and settle, Hz (twice this against
-    /// fixed bodies); `None`, the default, is `contact_frequency_hz` (so a study that
-    /// stiffens the contacts stiffens the fill's too, as before this field existed).
+    /// fixed bodies); `None`, the default, is `contact_frequency_hz`.
     ///
-    /// Softer fill contacts are a speed knob. At the fill's step the compression's springs are
-    /// not resolved (`2 pi f fill_dt / substeps` = 10) and keep the default 2,000-granule bed
-    /// rattling at 2 mm/s rms, four times the settle criterion, creeping down like a tapped
-    /// bed until `settle_steps` (3,000; the tests' 300-granule beds settle either way, in 500
-    /// steps). At 3000 Hz (a phase of 0.9; the springs carry only the bed's weight, at an
-    /// overlap near 1e-3 of the radius) the default bed settles in 450 steps, to a looser fill
-    /// (D 0.253 against 0.260); with `stop_tolerance` 1e-5 too the default run took 11,863
-    /// steps and 141 s instead of 16,625 and 170 s. On that looser bed the convergence test's
-    /// curve moved more with the punch travel per step halved: +4.6% / +8.0% at D 0.8 / 0.9
-    /// over sixteen fills (+5.9% / +9.5% over the test's four; the standard error at D 0.9 is
-    /// about 3%), against +4.0% / +1.8%; so the default scene keeps the stiff fill and
-    /// `assets/presets/fast.ron` takes the soft one. The contacts take `contact_frequency_hz`
-    /// when compression starts: stiffer springs push the fill's overlaps out (a fraction of a
-    /// micrometre), damped by `granule_damping_per_s` long before the punch arrives.
+    /// The default scene takes `Some(3000.0)`. At the fill's step the compression's 32 kHz
+    /// springs are not resolved (`2 pi f fill_dt / substeps` = 10) and kept the 2,000-granule
+    /// bed rattling at 2 mm/s rms, four times the settle criterion, creeping down like a
+    /// tapped bed until `settle_steps` (3,000 steps, to D 0.260; the tests' 300-granule beds
+    /// settle either way, in 500 steps). At 3000 Hz (a phase of 0.9; the springs carry only
+    /// the bed's weight, at an overlap near 1e-3 of the radius) it settles in 450 steps, to
+    /// D 0.253. A `Some` value is kept when a study stiffens the contacts
+    /// ([`PressConfig::scale_contact_stiffness`]), so that both runs start from the same bed.
+    /// The contacts take `contact_frequency_hz` when compression starts: stiffer springs push
+    /// the fill's overlaps out (a fraction of a micrometre), damped by
+    /// `granule_damping_per_s` long before the punch arrives.
     pub fill_contact_frequency_hz: Option<f64>,
     /// Viscous damping of the granules' motion from compression on, 1/s (Rapier's linear and
     /// angular damping; none while the bed settles under real gravity). It damps the
@@ -246,18 +242,28 @@ pub struct CompressionConfig {
     /// the current compact height, decelerates to rest, holds for `hold_steps` and records a
     /// converged point, until a target is met. Defaults to 0.04.
     pub increment_strain: f64,
+    /// The smallest increment in the Heckel coordinate `ln(1 / (1 - D))`: each increment
+    /// advances to the larger of `increment_strain` of the height and the density
+    /// `D' = 1 - (1 - D) exp(-increment_heckel)`, so that a loose bed, where a strain
+    /// increment moves the Heckel plot's ordinate little and the pressure less, is not held
+    /// at every few MPa. The default scene takes 0.2: from its fill (D 0.253) the first
+    /// increment is 35% of the height, and from D 0.74 on the strain step is the larger. The
+    /// targets are checked at held points, so a long increment into a bed that cannot
+    /// densify (a rigid or nearly rigid material) presses on into interpenetration (the
+    /// overlap warning says so): keep it 0 for such a material. 0 switches it off. Range
+    /// [0, 1]. Defaults to 0.
+    pub increment_heckel: f64,
     /// Steps held at each stop. Defaults to 100.
     pub hold_steps: usize,
     /// The decelerating punch's smallest travel per step, as a fraction of the compact height:
     /// the geometric approach (`remaining / decel_steps` a step) never arrives, so its last
     /// `decel_steps` steps run at this travel onto the stop. Every factor of 10 looser saves
     /// `decel_steps * ln 10` steps per stop. On the convergence test's 300-granule scene
-    /// (sixteen fills, default scene otherwise) 1e-5 moved the pressure at D 0.8 / 0.9 by
-    /// -0.1% / -0.3% from 1e-6's, for 22% fewer steps; 1e-4 by -2.1% / -1.4%, for 43% fewer.
-    /// The default scene keeps 1e-6 all the same: with 1e-5 the test's four-fill checks read
-    /// -6.3% / -4.3% for the stiffness and +1.6% / +5.6% for the time step (new trajectories,
-    /// the same physics: four fills do not resolve 5%), and `assets/presets/fast.ron` takes
-    /// 1e-5. Defaults to 1e-6.
+    /// (sixteen fills, the scene's settings before `relief_factor` 0.5) 1e-5 moved the
+    /// pressure at D 0.8 / 0.9 by -0.1% / -0.3% from 1e-6's, for 22% fewer steps; 1e-4 by
+    /// -2.1% / -1.4%, for 43% fewer. The default scene takes 3e-5 (a last travel of 50-150
+    /// nm, a tenth of the contacts' mean elastic overlap): against 1e-5, +0.4% / +0.4% for
+    /// 12% fewer steps. Defaults to 1e-6.
     pub stop_tolerance: f64,
 }
 
@@ -271,6 +277,7 @@ impl Default for CompressionConfig {
             target_relative_density: 0.95,
             decel_steps: 50,
             increment_strain: 0.04,
+            increment_heckel: 0.0,
             hold_steps: 100,
             stop_tolerance: 1e-6,
         }
@@ -539,6 +546,10 @@ impl PressConfig {
         let e = self.compression.increment_strain;
         if !(e > 0.0 && e < 0.5) {
             return Err(out_of_range("compression.increment_strain", e, "(0, 0.5)"));
+        }
+        let h = self.compression.increment_heckel;
+        if !(0.0..=1.0).contains(&h) {
+            return Err(out_of_range("compression.increment_heckel", h, "[0, 1]"));
         }
         positive(
             "phases.unloading_speed_mm_per_s",
@@ -1286,8 +1297,14 @@ impl Press {
                 let ramp = c.decel_steps.max(1) as f64;
                 loop {
                     let height = self.upper_y - self.lower_y;
-                    let (stop, ends_on_density) =
-                        self.final_stop(&c, self.upper_y - c.increment_strain * height);
+                    let mut next = self.upper_y - c.increment_strain * height;
+                    if c.increment_heckel > 0.0 {
+                        let d = self.solid_volume / (self.bore_area * height);
+                        let d_next = 1.0 - (1.0 - d) * (-c.increment_heckel).exp();
+                        next =
+                            next.min(self.lower_y + self.solid_volume / (self.bore_area * d_next));
+                    }
+                    let (stop, ends_on_density) = self.final_stop(&c, next);
                     // Travel per step min(v, remaining / decel_steps): the punch comes onto
                     // its stop geometrically, which lets the bed relax on the way (a constant
                     // deceleration of the same length, tried, stops short of converged: the

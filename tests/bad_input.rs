@@ -258,6 +258,18 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
             "(0, 0.5)",
         ),
         (
+            |c| c.compression.increment_heckel = -0.1,
+            "compression.increment_heckel",
+            -0.1,
+            "[0, 1]",
+        ),
+        (
+            |c| c.compression.increment_heckel = 1.5,
+            "compression.increment_heckel",
+            1.5,
+            "[0, 1]",
+        ),
+        (
             |c| c.phases.unloading_speed_mm_per_s = 0.0,
             "phases.unloading_speed_mm_per_s",
             0.0,
@@ -275,6 +287,18 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
             "coupling.resize_tolerance",
             -1e-4,
             "[0, inf)",
+        ),
+        (
+            |c| c.coupling.relief_factor = 0.0,
+            "coupling.relief_factor",
+            0.0,
+            "(0, 1]",
+        ),
+        (
+            |c| c.coupling.relief_factor = 1.5,
+            "coupling.relief_factor",
+            1.5,
+            "(0, 1]",
         ),
         (
             |c| c.coupling.max_overlap_warning = 0.0,

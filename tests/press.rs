@@ -76,13 +76,16 @@ fn densifies_balances_and_recovers() {
         "{p_before} -> {p_last}"
     );
     // The secant's density, from the held points the press saw before the last increment,
-    // against a full increment's (the height x 0.92).
+    // against a full increment's (the height x 0.92, or the scene's Heckel step where that
+    // goes further).
     let a = loading[loading.len() - 3];
     let aim = (1.0 + TARGET_PRESSURE_AIM) * 60.0;
     let d_secant = before.relative_density
         + (aim / p_before).ln() * (before.relative_density - a.relative_density)
             / (p_before / a.punch_pressure_mpa).ln();
-    let d_full = before.relative_density / 0.92;
+    let heckel_step = small().compression.increment_heckel;
+    let d_full = (before.relative_density / 0.92)
+        .max(1.0 - (1.0 - before.relative_density) * (-heckel_step).exp());
     eprintln!(
         "secant aims at D {d_secant:.4}, a full increment reaches {d_full:.4}, landed at {:.4}",
         last.relative_density
@@ -95,8 +98,12 @@ fn densifies_balances_and_recovers() {
             last.relative_density
         );
     } else {
-        // A full increment, to the stop tolerance (1e-6 of the height).
-        assert!((strain - 0.08).abs() < 1e-4, "strain {strain}");
+        // A full increment, to the stop tolerance (3e-5 of the height).
+        assert!(
+            (last.relative_density - d_full).abs() < 1e-4 * d_full,
+            "a full increment to D {d_full} landed at {} (strain {strain})",
+            last.relative_density
+        );
     }
 
     // No granule leaves the die before ejection.
@@ -137,6 +144,63 @@ fn densifies_balances_and_recovers() {
     let recovery = outcome.elastic_recovery_percent.expect("unloading ran");
     eprintln!("elastic recovery {recovery:.2}%");
     assert!(recovery > 0.5, "recovery {recovery}%");
+}
+
+#[test]
+fn increments_take_the_larger_of_the_strain_and_the_heckel_step() {
+    // Strain 0.08 and Heckel step 0.1 cross at D = 0.52: below it the Heckel step is the
+    // larger increment, above it the strain; the stroke to 150 MPa passes both.
+    let mut c = small();
+    c.compression.target_pressure_mpa = 150.0;
+    c.compression.increment_heckel = 0.1;
+    c.phases.dwell = false;
+    c.phases.unloading = false;
+    let (_, rows, _) = run(c);
+    let held = converged_loading(&rows);
+    let heckel = |r: &PressRow| (1.0 / (1.0 - r.relative_density)).ln();
+    let height = |r: &PressRow| r.upper_punch_mm - r.lower_punch_mm;
+    let (mut by_heckel, mut by_strain) = (0, 0);
+    // The last increment may be shortened onto the target pressure: all the others advance
+    // by the larger of the two steps, so both are at least met and one exactly (to the
+    // approach's last travel, `stop_tolerance` of the height: 1e-4 in strain, 1e-3 in the
+    // Heckel coordinate, whose slope is 1 / (1 - D)).
+    for w in held.windows(2).take(held.len().saturating_sub(2)) {
+        let strain = 1.0 - height(w[1]) / height(w[0]);
+        let step = heckel(w[1]) - heckel(w[0]);
+        assert!(
+            strain >= 0.08 - 1e-4,
+            "strain {strain} at D {}",
+            w[0].relative_density
+        );
+        assert!(
+            step >= 0.1 - 1e-3,
+            "Heckel step {step} at D {}",
+            w[0].relative_density
+        );
+        if (step - 0.1).abs() < 1e-3 {
+            by_heckel += 1;
+            assert!(
+                w[0].relative_density < 0.53,
+                "Heckel step at D {}",
+                w[0].relative_density
+            );
+        } else {
+            assert!(
+                (strain - 0.08).abs() < 1e-4,
+                "strain {strain}, Heckel step {step}"
+            );
+            by_strain += 1;
+            assert!(
+                w[0].relative_density > 0.51,
+                "strain step at D {}",
+                w[0].relative_density
+            );
+        }
+    }
+    assert!(
+        by_heckel >= 3 && by_strain >= 3,
+        "{by_heckel} Heckel and {by_strain} strain steps"
+    );
 }
 
 #[test]
@@ -181,10 +245,14 @@ fn hardening_needs_more_force_and_plastic_granules_do_not_recover() {
             .map(|r| r.punch_pressure_mpa)
             .expect("density reached")
     };
-    // Both strokes end exactly on the density target (the last increment is cut there).
+    // Both strokes end on the density target (the last increment is cut there), to the
+    // approach's last travel (`stop_tolerance`, 3e-5 of the height).
     for rows in [&hard_rows, &soft_rows] {
         let end = converged_loading(rows).last().unwrap().relative_density;
-        assert!((end - 0.42).abs() < 1e-6, "stroke ended at D = {end}");
+        assert!(
+            (end - 0.42).abs() < 1e-4 * 0.42,
+            "stroke ended at D = {end}"
+        );
     }
     let d = 0.4;
     let (ph, ps) = (at(&hard_rows, d), at(&soft_rows, d));
