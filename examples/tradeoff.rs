@@ -37,7 +37,8 @@
 //! | `reference`, `reference_half` | above |
 //! | `default` | none |
 //! | `travel_x2`, `travel_half` | speed x 2 / x 0.5, deceleration and hold steps / 2 / x 2 |
-//! | `fast_preset` | `travel_x2`, with the fill's contacts at 3000 Hz and `compression.stop_tolerance` 1e-5: `assets/presets/fast.ron` on the study's scene |
+//! | `relief_1` | `coupling.relief_factor` 1 (the return mapping's relief of a granule and its neighbours shrinking alike, the default before 0.5) |
+//! | `heckel_step_off` | `compression.increment_heckel` 0: a stop every `increment_strain` of the height, however loose the bed |
 //! | `dt_half` | `numerics.dt_s` / 2, deceleration, hold and dwell steps x 2, same speed (so the travel per step halves too) |
 //! | `substeps_2`, `substeps_8` | `numerics.substeps` 2 / 8 |
 //! | `stiffness_x2`, `stiffness_half` | `numerics.contact_frequency_hz` x / / sqrt 2 (contact stiffness x 2 / / 2) at the `default` run's force scale |
@@ -316,16 +317,18 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
         Variant::new("travel_x2", travel(2.0), |c| scale_travel(c, 2.0)),
         Variant::new("travel_half", travel(0.5), |c| scale_travel(c, 0.5)),
         Variant::new(
-            "fast_preset",
+            "relief_1",
+            "coupling.relief_factor 1 (the relief of a granule and its neighbours shrinking alike)"
+                .into(),
+            |c| c.coupling.relief_factor = 1.0,
+        ),
+        Variant::new(
+            "heckel_step_off",
             format!(
-                "{}, fill contacts 3000 Hz, stop_tolerance 1e-5 (assets/presets/fast.ron)",
-                travel(2.0)
+                "compression.increment_heckel 0 (a stop every {} of the height)",
+                base.compression.increment_strain
             ),
-            |c| {
-                scale_travel(c, 2.0);
-                c.numerics.fill_contact_frequency_hz = Some(3000.0);
-                c.compression.stop_tolerance = 1e-5;
-            },
+            |c| c.compression.increment_heckel = 0.0,
         ),
         Variant::new(
             "dt_half",

@@ -286,8 +286,8 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
     // "balanced" is the default scene as it is.
     assert_eq!(load("balanced"), default);
     // The presets differ from it only in the punch travel per step (speed, deceleration and
-    // hold steps), for "accurate" the resize tolerance, and for "fast" the fill's soft
-    // contacts and the approach's stop tolerance (the trade-off study's `fast_preset`).
+    // hold steps), and "accurate" also in the resize tolerance (the trade-off study's
+    // `reference`).
     let travel = |c: &PressConfig| match c.compression.loading {
         Loading::Displacement { speed_mm_per_s } => speed_mm_per_s * c.numerics.dt_s,
         Loading::Force { .. } => panic!("the presets are displacement-driven"),
@@ -300,29 +300,23 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
         same.compression.decel_steps = default.compression.decel_steps;
         same.compression.hold_steps = default.compression.hold_steps;
         same.coupling.resize_tolerance = default.coupling.resize_tolerance;
-        same.numerics.fill_contact_frequency_hz = default.numerics.fill_contact_frequency_hz;
-        same.compression.stop_tolerance = default.compression.stop_tolerance;
         assert_eq!(same, default);
     }
     assert_eq!(accurate.coupling.resize_tolerance, 0.0);
-    assert_eq!(accurate.numerics, default.numerics);
-    assert_eq!(
-        accurate.compression.stop_tolerance,
-        default.compression.stop_tolerance
-    );
-    // "fast" is what the trade-off study's `fast_preset` variant builds: travel x 2 (speed x 2,
-    // deceleration and hold steps / 2), the soft fill and the looser stop.
-    assert_eq!(travel(&fast), 2.0 * travel(&default));
-    assert_eq!(
-        2 * fast.compression.decel_steps,
-        default.compression.decel_steps
-    );
-    assert_eq!(
-        2 * fast.compression.hold_steps,
-        default.compression.hold_steps
-    );
-    assert_eq!(fast.numerics.fill_contact_frequency_hz, Some(3000.0));
-    assert_eq!(fast.compression.stop_tolerance, 1e-5);
+    assert_eq!(fast.coupling, default.coupling);
+    // Each is what the study's variant builds: travel x 2 (speed x 2, deceleration and hold
+    // steps / 2) and, for "accurate", travel / 4 (speed / 4, steps x 4).
+    for (c, k) in [(&fast, 2.0), (&accurate, 0.25)] {
+        assert_eq!(travel(c), k * travel(&default));
+        assert_eq!(
+            c.compression.decel_steps as f64 * k,
+            default.compression.decel_steps as f64
+        );
+        assert_eq!(
+            c.compression.hold_steps as f64 * k,
+            default.compression.hold_steps as f64
+        );
+    }
 }
 
 #[test]

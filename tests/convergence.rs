@@ -15,28 +15,26 @@
 //! differ from f32's, the time-step check reads +1.4% / +9.2%).
 //!
 //! Measured means at D 0.8 / 0.9 on the default scene's settings (20 mm/s, 32 kHz contacts,
-//! overlap bound 5e-2), four fills, 135 / 218 MPa: travel halved +4.4% / +2.6%, time step
-//! halved -1.0% / +2.3%, stiffness doubled with dt / sqrt 2 -4.5% / -2.0% (the three run in
-//! CI, about four minutes). Stiffness doubled at the same dt, -8.2% / -4.9%, is the ignored
-//! test (`cargo test --release --test convergence -- --include-ignored`): the substep then
-//! resolves the spring less well (`2 pi f dt / substeps` 5 to 7.1), and stiffer contacts at
-//! the same dt (64 and 128 kHz) pass the travel check while moving the curve by 20-35% and
-//! fail the time-step check.
+//! overlap bound 5e-2, the return mapping's relief 0.5, the Heckel step 0.2, 20-step holds),
+//! four fills, 135.4 / 223.3 MPa: travel halved +2.2% / +1.5%, time step halved -1.6% /
+//! +1.0%, stiffness doubled with dt / sqrt 2 -1.7% / -0.9% (the three run in CI, about a
+//! minute). Stiffness doubled at the same dt, -2.5% / -5.3%, is the ignored test (`cargo test
+//! --release --test convergence -- --include-ignored`): the substep then resolves the spring
+//! less well (`2 pi f dt / substeps` 5 to 7.1), and stiffer contacts at the same dt (64 and
+//! 128 kHz) passed the travel check while moving the curve by 20-35% and failed the time-step
+//! check.
 //!
-//! Sixteen fills since the stroke ends on its target (scratch runs of these functions):
-//! 134.7 / 219.6 MPa, travel halved +4.0% / +1.8%, stiffness doubled with dt / sqrt 2 -4.7% /
-//! -3.5%: both inside 5% (the time step was not re-run). Before that change (`CONVERGENCE_FILLS=16`, 20 minutes, a
-//! 300 MPa target), 135 / 221 MPa: travel halved +3.8% /
-//! +1.3%, time step halved +0.3% / +0.7%, stiffness doubled with dt / sqrt 2 -4.6% / -5.3%
-//! (at the bound: the four-fill pass is not a margin), at the same dt -6.8% / -8.4%. Stiffer
-//! contacts lower the curve as faster loading does (the travel check's sign): the momentum
-//! of the granules, which over-compacts them while the punch moves; not the elastic overlap,
-//! whose halving would raise it.
+//! Sixteen fills (scratch runs of these functions): 136.3 / 226.6 MPa, travel halved +3.5% /
+//! +1.5%, stiffness doubled with dt / sqrt 2 -2.3% / -1.2%. On the settings before session 7
+//! (relief 1, strain increments only, 80-step holds, the approach to 1e-6 of the height, the
+//! fill on the compression's contacts): 134.7 / 219.6 MPa, +4.0% / +1.8% and -4.7% / -3.5%,
+//! at three times the steps. Stiffer contacts lower the curve as faster loading does (the
+//! travel check's sign); not the elastic overlap, whose halving would raise it.
 //!
 //! The MCC-curve scene (`assets/punch_press_mcc.ron`, exponential hardening) on the same
-//! small scene, sixteen fills (a scratch run of this file's functions): 146 / 327 MPa, travel
-//! halved +5.2% / +2.8%, stiffness doubled with dt / sqrt 2 -7.7% / -3.9%: past the bound at
-//! D 0.8, which is why it is not the default.
+//! small scene, sixteen fills (a scratch run of this file's functions): 145.5 / 324.9 MPa,
+//! travel halved +5.5% / -0.5%, stiffness doubled with dt / sqrt 2 -3.8% / -0.2%: past the
+//! bound at D 0.8, which is why it is not the default.
 #![cfg(feature = "report")]
 
 use std::sync::OnceLock;
@@ -187,7 +185,7 @@ fn doubling_the_contact_stiffness_moves_the_curve_by_less_than_5_percent() {
 }
 
 #[test]
-#[ignore = "not met: stiffness doubled at the same dt moves P at D 0.8 / 0.9 by -8.2% / -4.9% (4 fills)"]
+#[ignore = "not met: stiffness doubled at the same dt moves P at D 0.8 / 0.9 by -2.5% / -5.3% (4 fills)"]
 fn doubling_the_contact_stiffness_at_the_same_time_step() {
     let stiff = mean_pressures(stiffness_doubled_same_dt);
     assert_within_5_percent("contact stiffness doubled, same dt", base(), stiff);

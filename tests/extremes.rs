@@ -42,7 +42,10 @@ mod support {
 
     /// The default scene shrunk to 150 granules in a 3.5 mm bore (a bed about eight granule
     /// diameters deep), compressed in 10% increments to 30 MPa, no ejection; a run takes
-    /// about 3,000 steps.
+    /// about 3,000 steps. The increments are strain increments only and the approach ends at
+    /// 1e-6 of the height (the default scene's Heckel step and 3e-5 are `tests/press.rs`'s):
+    /// every extreme then holds several points, and a stroke ending on its density target
+    /// reaches it to f32's resolution.
     pub fn small() -> PressConfig {
         let mut c = PressConfig::from_ron_file(concat!(
             env!("CARGO_MANIFEST_DIR"),
@@ -54,6 +57,8 @@ mod support {
         c.die.height_mm = 10.0;
         c.compression.target_pressure_mpa = 30.0;
         c.compression.increment_strain = 0.1;
+        c.compression.increment_heckel = 0.0;
+        c.compression.stop_tolerance = 1e-6;
         c.phases.settle_steps = 1500;
         c.phases.dwell_steps = 50;
         c.phases.ejection = false;
@@ -838,7 +843,9 @@ fn pressures_far_above_anything_physical() {
     // A target of 100 GPa, twelve times the solid's Young's modulus, and a density target of
     // 1. The radius mapping's balls, smaller than their solid's volume sphere near alpha = 1,
     // pack past D = 1 (D 1.07 at 750 MPa an increment on), so the density target ends the stroke:
-    // the run stays finite and conserved, and says so with an overlap warning.
+    // the run stays finite and conserved, and its overlap warning fires exactly when an overlap
+    // passes the bound (measured: D 1.0 at 400 MPa, max overlap 4.8% of the radius, no
+    // warning).
     let mut c = small();
     c.compression.target_pressure_mpa = 1e5;
     c.compression.target_relative_density = 1.0;
@@ -851,7 +858,11 @@ fn pressures_far_above_anything_physical() {
         "{o:?}"
     );
     assert!(o.max_punch_pressure_mpa > 200.0, "{o:?}");
-    assert!(run.overlap_warned);
+    assert_eq!(
+        run.overlap_warned,
+        o.max_overlap > run.config.coupling.max_overlap_warning,
+        "{o:?}"
+    );
     let max_alpha = run.granules.iter().map(|g| g.alpha).fold(0.0, f64::max);
     assert_eq!(max_alpha, 1.0);
 
@@ -910,6 +921,10 @@ fn ten_to_one(settle_steps: usize, increment: f64) -> PressConfig {
     c.die.bore_diameter_mm = 4.0;
     c.phases.settle_steps = settle_steps;
     c.compression.increment_strain = increment;
+    // The fill on the compression's contacts: at the default scene's soft 3000 Hz the 0.05 mm
+    // granules, a thousandth of the large ones' mass, overlap the lower punch under the bed's
+    // weight by more than their radius and fall through it.
+    c.numerics.fill_contact_frequency_hz = None;
     c
 }
 
