@@ -163,7 +163,10 @@ pub struct CouplingConfig {
     /// (deceleration 30 and hold 40 steps instead of 60 and 80), against -8.4% at 1, and sat
     /// 2.4% higher at the full stops (the plastic equilibrium is reached in fewer steps); 0.35 still
     /// converged, 0.25 did not (every granule shrinking past its equilibrium, the curve 36%
-    /// low): 0.5 keeps a factor of two from that edge.
+    /// low): 0.5 keeps a factor of two from that edge. Its price is a slow relaxation under a
+    /// held punch, where the granules do yield alike: `tests/hold.rs`'s bed loses 4.6% of its
+    /// load over 1,000 held steps (+0.2% at 1; -4.3% and -1.6% in the f64 build), the default
+    /// press 0.8% over its 200-step dwell (0.02% at 1); take 1 for a study of long holds.
     pub relief_factor: f64,
     /// Granule count from which the law runs on rayon's thread pool.
     /// Defaults to 2048.
