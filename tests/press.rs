@@ -16,6 +16,9 @@ fn small() -> PressConfig {
     c.die.height_mm = 12.0;
     c.compression.target_pressure_mpa = 60.0;
     c.compression.increment_strain = 0.08;
+    // Half the default scene's Heckel step, so that the short stroke holds five or more
+    // points (at 0.2 the f64 build held three before 60 MPa).
+    c.compression.increment_heckel = 0.1;
     c.phases.dwell_steps = 150;
     c.phases.ejection = false;
     c.record_every = 1;
@@ -64,7 +67,8 @@ fn densifies_balances_and_recovers() {
     // and the secant's error (the f32 build lands at 60.3 MPa after a 2.1% step from 59.0,
     // the f64 build at 66.5 after a 6.7% step from 52.2; a fill on soft contacts,
     // `fill_contact_frequency_hz` 3000, landed at 61.9 after a full step from 49.1, the
-    // secant having put the target just past it).
+    // secant having put the target just past it; with the scene's relief 0.5 and Heckel
+    // step, 69.3 after a full step from 54.8).
     let before = loading[loading.len() - 2];
     let (p_before, p_last) = (before.punch_pressure_mpa, last.punch_pressure_mpa);
     let strain = 1.0 - last.compact_height_mm / before.compact_height_mm;
