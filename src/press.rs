@@ -1301,8 +1301,7 @@ impl Press {
                     if c.increment_heckel > 0.0 {
                         let d = self.solid_volume / (self.bore_area * height);
                         let d_next = 1.0 - (1.0 - d) * (-c.increment_heckel).exp();
-                        next =
-                            next.min(self.lower_y + self.solid_volume / (self.bore_area * d_next));
+                        next = next.min(self.punch_at_density(d_next));
                     }
                     let (stop, ends_on_density) = self.final_stop(&c, next);
                     // Travel per step min(v, remaining / decel_steps): the punch comes onto
@@ -1504,6 +1503,11 @@ impl Press {
         })
     }
 
+    /// The upper punch face height at which the compact has relative density `d`, m.
+    fn punch_at_density(&self, d: f64) -> f64 {
+        self.lower_y + self.solid_volume / (self.bore_area * d)
+    }
+
     /// The upper punch face height, m (from its body).
     fn upper_face(&self) -> f64 {
         let half = self.world.colliders[self.parts.upper]
@@ -1524,7 +1528,7 @@ impl Press {
     /// density read back from the bodies' positions can differ from the target in the last
     /// bits).
     fn final_stop(&self, c: &CompressionConfig, stop: f64) -> (f64, bool) {
-        let at_density = |d: f64| self.lower_y + self.solid_volume / (self.bore_area * d);
+        let at_density = |d: f64| self.punch_at_density(d);
         let densest = at_density(c.target_relative_density);
         let mut stop = stop;
         let mut held = self
