@@ -1528,8 +1528,7 @@ impl Press {
     /// density read back from the bodies' positions can differ from the target in the last
     /// bits).
     fn final_stop(&self, c: &CompressionConfig, stop: f64) -> (f64, bool) {
-        let at_density = |d: f64| self.punch_at_density(d);
-        let densest = at_density(c.target_relative_density);
+        let densest = self.punch_at_density(c.target_relative_density);
         let mut stop = stop;
         let mut held = self
             .rows
@@ -1543,7 +1542,7 @@ impl Press {
             if p_a > 0.0 && p_b > p_a && d_b > d_a && p_b < c.target_pressure_mpa {
                 let d = d_b + (aim / p_b).ln() * (d_b - d_a) / (p_b / p_a).ln();
                 if d.is_finite() && d > d_b {
-                    stop = stop.max(at_density(d));
+                    stop = stop.max(self.punch_at_density(d));
                 }
             }
         }
