@@ -17,7 +17,7 @@
 //! | compression | stop-and-go: the upper punch advances by `increment_strain` of the height (or `increment_heckel` along `ln(1 / (1 - D))` where that is more), decelerates to rest, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density (the last increment is shortened to end on it: see [`TARGET_PRESSURE_AIM`]) |
 //! | dwell | upper punch held | `dwell_steps` |
 //! | unloading | upper punch retracts | it has left the compact |
-//! | ejection | lower punch pushes the tablet up and out | the tablet's bottom is above the die |
+//! | ejection | lower punch pushes the tablet up and out, at `ejection_dt_s` when set | the tablet's bottom is above the die |
 //!
 //! # Units and scaling
 //!
@@ -190,6 +190,13 @@ pub struct NumericsConfig {
     /// quasi-statically (the elastic recovery), and a granule the released contacts launch
     /// stops within a fraction of its radius. Defaults to 20000.
     pub unloading_damping_per_s: f64,
+    /// Time step of the ejection, s; `None`, the default, is `dt_s`. The ejection is not part
+    /// of the converged curve, and the tablet jams at some speeds: on the default scene at
+    /// 200 mm/s and 1e-4 s (20 um a step) the wall resists 470 N, while at 250 mm/s and at
+    /// 400 mm/s with 5e-5 s the bottom granules wedged against the wall and the kinematic
+    /// punch drove through them (overlaps past the radius). The default scene takes
+    /// `Some(1e-4)` with 200 mm/s: the stable ejection in half the steps of `dt_s` 5e-5.
+    pub ejection_dt_s: Option<f64>,
 }
 
 impl Default for NumericsConfig {
@@ -203,6 +210,7 @@ impl Default for NumericsConfig {
             fill_contact_frequency_hz: None,
             granule_damping_per_s: 2000.0,
             unloading_damping_per_s: 20_000.0,
+            ejection_dt_s: None,
         }
     }
 }
@@ -253,7 +261,8 @@ pub struct CompressionConfig {
     /// overlap warning says so): keep it 0 for such a material. 0 switches it off. Range
     /// [0, 1]. Defaults to 0.
     pub increment_heckel: f64,
-    /// Steps held at each stop. Defaults to 100.
+    /// Steps held at each stop (at least one: its first step closes the approach's last gap,
+    /// so the punch holds exactly on the stop). Defaults to 100.
     pub hold_steps: usize,
     /// The decelerating punch's smallest travel per step, as a fraction of the compact height:
     /// the geometric approach (`remaining / decel_steps` a step) never arrives, so its last
@@ -450,9 +459,13 @@ impl PressConfig {
         // moves granules by less than an f32 ulp); above 1e-3 s granules escape the die
         // (measured in `tests/extremes.rs`).
         for (field, dt) in [
-            ("numerics.dt_s", self.numerics.dt_s),
-            ("numerics.fill_dt_s", self.numerics.fill_dt_s),
-        ] {
+            ("numerics.dt_s", Some(self.numerics.dt_s)),
+            ("numerics.fill_dt_s", Some(self.numerics.fill_dt_s)),
+            ("numerics.ejection_dt_s", self.numerics.ejection_dt_s),
+        ]
+        .into_iter()
+        .filter_map(|(f, dt)| dt.map(|dt| (f, dt)))
+        {
             if !(1e-7..=1e-3).contains(&dt) {
                 return Err(out_of_range(field, dt, "[1e-7, 1e-3] s"));
             }
@@ -498,12 +511,24 @@ impl PressConfig {
         // 10 (20 with two substeps), rattling but sound.
         let omega = 2.0 * PI * self.numerics.contact_frequency_hz;
         let substeps = self.numerics.substeps as f64;
+        let limit = MAX_SPRING_PHASE * substeps / omega;
         if omega * self.numerics.dt_s / substeps > MAX_SPRING_PHASE {
-            let limit = MAX_SPRING_PHASE * substeps / omega;
             return Err(out_of_range(
                 "numerics.dt_s (a substep must resolve the contact spring: 2 pi f dt / \
                  substeps <= 12)",
                 self.numerics.dt_s,
+                format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
+            ));
+        }
+        if let Some(dt) = self
+            .numerics
+            .ejection_dt_s
+            .filter(|&dt| omega * dt / substeps > MAX_SPRING_PHASE)
+        {
+            return Err(out_of_range(
+                "numerics.ejection_dt_s (a substep must resolve the contact spring: 2 pi f dt \
+                 / substeps <= 12)",
+                dt,
                 format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
             ));
         }
@@ -750,7 +775,8 @@ pub enum Phase {
 pub struct PressRow {
     /// Step number since the start.
     pub step: usize,
-    /// Time since the start of compression, s (negative during fill).
+    /// Simulated time since the start of compression, s, each step at its phase's time step
+    /// (the fill's rows count from the start of the fill).
     pub time_s: f64,
     /// Phase.
     pub phase: Phase,
@@ -817,6 +843,9 @@ pub struct Press {
     lower_y: f64,
     step: usize,
     compression_start: usize,
+    /// Simulated time, s, and its value when compression started.
+    clock_s: f64,
+    compression_clock_s: f64,
     rows: Vec<PressRow>,
     /// The overlaps of the last update.
     last_overlap: (f64, f64),
@@ -1059,6 +1088,8 @@ impl Press {
             lower_y: 0.0,
             step: 0,
             compression_start: 0,
+            clock_s: 0.0,
+            compression_clock_s: 0.0,
             rows: Vec::new(),
             last_overlap: (0.0, 0.0),
             granule_count,
@@ -1115,6 +1146,7 @@ impl Press {
         let report = self.powder.update_world(&mut self.world)?;
         self.last_overlap = (report.max_overlap, report.mean_overlap);
         self.step += 1;
+        self.clock_s += self.world.integration_parameters.dt as f64;
         Ok(())
     }
 
@@ -1199,7 +1231,7 @@ impl Press {
             * (PI / self.config.die.wall_segments as f64).tan();
         PressRow {
             step: self.step,
-            time_s: (self.step as f64 - self.compression_start as f64) * self.config.numerics.dt_s,
+            time_s: self.clock_s - self.compression_clock_s,
             phase,
             converged,
             upper_punch_mm: 1e3 * self.upper_y,
@@ -1284,6 +1316,7 @@ impl Press {
         self.powder.set_frozen(false);
         self.damp_granules(self.config.numerics.granule_damping_per_s);
         self.compression_start = self.step;
+        self.compression_clock_s = self.clock_s;
         let c = self.config.compression.clone();
         let dt = self.config.numerics.dt_s;
         let mut max_overlap = 0.0f64;
@@ -1321,8 +1354,11 @@ impl Press {
                             break;
                         }
                     }
-                    self.upper_y = self.upper_y.max(stop);
-                    for _ in 0..c.hold_steps {
+                    // The hold's first step closes the last gap (at most `stop_tolerance` of
+                    // the height, the approach's last travel), so each stop is exact: a hold
+                    // of 0 steps still takes that one.
+                    self.upper_y = stop;
+                    for _ in 0..c.hold_steps.max(1) {
                         self.advance()?;
                         max_overlap = max_overlap.max(self.last_overlap.0);
                         self.record(Phase::Compression, false, false);
@@ -1436,9 +1472,12 @@ impl Press {
             if !self.config.phases.unloading && matches!(c.loading, Loading::Force { .. }) {
                 self.make_upper_kinematic();
             }
-            // The upper punch out of the way, then the lower punch pushes the tablet out.
+            // The upper punch out of the way, then the lower punch pushes the tablet out, at
+            // the ejection's own time step when the scene sets one.
             self.upper_y =
                 1e-3 * self.config.die.height_mm + 0.5 * self.config.die.height_mm * 1e-3;
+            let dt = self.config.numerics.ejection_dt_s.unwrap_or(dt);
+            self.world.integration_parameters.dt = dt as Real;
             let v = 1e-3 * self.config.phases.ejection_speed_mm_per_s * dt;
             let top = 1e-3 * self.config.die.height_mm;
             let mut max_force = 0.0f64;
