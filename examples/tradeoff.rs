@@ -246,8 +246,10 @@ fn scene(args: &Args) -> Result<PressConfig, Box<dyn std::error::Error>> {
 }
 
 /// Multiplies the punch travel per step by `k`: speed x k, deceleration and hold steps / k
-/// (so every stop and hold lasts as long in time).
+/// (so every stop and hold lasts as long in time), and the approach's last travel per step
+/// (`stop_tolerance`) x k.
 fn scale_travel(c: &mut PressConfig, k: f64) {
+    c.compression.stop_tolerance *= k;
     if let Loading::Displacement { speed_mm_per_s } = &mut c.compression.loading {
         *speed_mm_per_s *= k;
     }
@@ -282,12 +284,14 @@ fn speed_of(c: &PressConfig) -> f64 {
 fn variants(base: &PressConfig) -> Vec<Variant> {
     let v = speed_of(base);
     let (decel, hold) = (base.compression.decel_steps, base.compression.hold_steps);
+    let tol = base.compression.stop_tolerance;
     let travel = |k: f64| {
         format!(
-            "speed {} mm/s, decel {} and hold {} steps (travel per step x {k})",
+            "speed {} mm/s, decel {} and hold {} steps, stop tolerance {:e} (travel per step x {k})",
             v * k,
             ((decel as f64 / k).round() as usize).max(1),
-            ((hold as f64 / k).round() as usize).max(1)
+            ((hold as f64 / k).round() as usize).max(1),
+            tol * k
         )
     };
     // The default run's force scale (from the overlap bound when the scene says 0), which

@@ -412,8 +412,8 @@ pub mod closed_form {
         alpha_min + span * omega.min(1.0)
     }
 
-    /// Exponential hardening, linear (`c = c0 exp(-1 - h omega)`, the model of the MCC curve
-    /// scene `assets/punch_press_mcc.ron`):
+    /// Exponential hardening, linear (`c = c0 exp(-1 - h omega)`, the model of the default
+    /// punch-press scene `assets/punch_press.ron`):
     /// `omega(p) = ln(1 + h c0 p / (e (1 - alpha_min))) / h`, so
     /// `alpha = alpha_min + (1 - alpha_min) min(1, omega)` (`omega = c0 p / (e (1 - alpha_min))`
     /// in the limit `h -> 0`). A granule densifies with the logarithm of its pressure (the

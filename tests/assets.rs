@@ -286,8 +286,8 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
     // "balanced" is the default scene as it is.
     assert_eq!(load("balanced"), default);
     // The presets differ from it only in the punch travel per step (speed, deceleration and
-    // hold steps), and "accurate" also in the resize tolerance (the trade-off study's
-    // `reference`).
+    // hold steps, the approach's last travel), and "accurate" also in the resize tolerance
+    // (the trade-off study's `reference`).
     let travel = |c: &PressConfig| match c.compression.loading {
         Loading::Displacement { speed_mm_per_s } => speed_mm_per_s * c.numerics.dt_s,
         Loading::Force { .. } => panic!("the presets are displacement-driven"),
@@ -299,13 +299,15 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
         same.compression.loading = default.compression.loading;
         same.compression.decel_steps = default.compression.decel_steps;
         same.compression.hold_steps = default.compression.hold_steps;
+        same.compression.stop_tolerance = default.compression.stop_tolerance;
         same.coupling.resize_tolerance = default.coupling.resize_tolerance;
         assert_eq!(same, default);
     }
     assert_eq!(accurate.coupling.resize_tolerance, 0.0);
     assert_eq!(fast.coupling, default.coupling);
     // Each is what the study's variant builds: travel x 2 (speed x 2, deceleration and hold
-    // steps / 2) and, for "accurate", travel / 4 (speed / 4, steps x 4).
+    // steps / 2, stop tolerance x 2) and, for "accurate", travel / 4 (speed / 4, steps x 4,
+    // stop tolerance / 4).
     for (c, k) in [(&fast, 2.0), (&accurate, 0.25)] {
         assert_eq!(travel(c), k * travel(&default));
         assert_eq!(
@@ -316,23 +318,43 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
             c.compression.hold_steps as f64 * k,
             default.compression.hold_steps as f64
         );
+        let tol = c.compression.stop_tolerance / default.compression.stop_tolerance;
+        assert!((tol - k).abs() < 1e-12, "stop tolerance x {tol}, not x {k}");
     }
 }
 
 #[test]
-fn mcc_curve_scene_is_the_default_with_exponential_hardening() {
+fn default_scene_is_mcc_by_exponential_hardening_and_the_base_scene_differs_in_the_law_and_stops() {
     use rapier_powder::Hardening;
     use rapier_powder::press::PressConfig;
-    let mcc = PressConfig::from_ron_file(root().join("assets/punch_press_mcc.ron")).unwrap();
-    mcc.validate().unwrap();
     let default = PressConfig::from_ron_file(root().join("assets/punch_press.ron")).unwrap();
-    assert_eq!(mcc.settings.use_hardening, Hardening::Exponential);
-    assert_eq!(mcc.material.compressibility, 700.0);
-    assert_eq!(mcc.material.hardening, Some(6.0));
-    // Nothing else differs: the figures it is quoted with compare the law alone.
-    let mut same = mcc.clone();
+    let base = PressConfig::from_ron_file(root().join("assets/punch_press_base.ron")).unwrap();
+    base.validate().unwrap();
+    assert_eq!(default.settings.use_hardening, Hardening::Exponential);
+    assert_eq!(default.material.compressibility, 700.0);
+    assert_eq!(default.material.hardening, Some(6.0));
+    assert_eq!(base.settings.use_hardening, Hardening::Base);
+    assert_eq!(base.material.compressibility, 30.0);
+    assert_eq!(base.material.hardening, Some(1.0));
+    // Nothing else differs but the law and the numerics it was converged on (the base
+    // scene keeps session 7's: 1e-4 s, 20 mm/s, deceleration 60, the approach to 3e-5 of the
+    // height, unloading 30 mm/s, the ejection at the compression's step).
+    let mut same = base.clone();
     same.settings.use_hardening = default.settings.use_hardening;
     same.material.compressibility = default.material.compressibility;
     same.material.hardening = default.material.hardening;
+    same.compression.decel_steps = default.compression.decel_steps;
+    same.compression.stop_tolerance = default.compression.stop_tolerance;
+    same.compression.loading = default.compression.loading;
+    same.numerics.dt_s = default.numerics.dt_s;
+    same.numerics.ejection_dt_s = default.numerics.ejection_dt_s;
+    same.phases.unloading_speed_mm_per_s = default.phases.unloading_speed_mm_per_s;
     assert_eq!(same, default);
+    // The same punch travel per step at the default's half time step, and the same ejection.
+    assert_eq!(base.numerics.dt_s, 2.0 * default.numerics.dt_s);
+    assert_eq!(default.numerics.ejection_dt_s, Some(base.numerics.dt_s));
+    assert_eq!(
+        base.phases.ejection_speed_mm_per_s,
+        default.phases.ejection_speed_mm_per_s
+    );
 }

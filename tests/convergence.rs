@@ -2,39 +2,41 @@
 //! densities 0.8 and 0.9 changes by less than 5% when the punch travel per step is halved,
 //! likewise when the contact stiffness is doubled at the same force scale (the time step
 //! scaled with the contact period, as DEM codes set it: `dt / sqrt 2`, so that a substep
-//! resolves the stiffer spring as it did the default one), and when the time step is halved
-//! at the same travel per step.
+//! resolves the stiffer spring as it did the default one) and at the same time step, and
+//! when the time step is halved at the same travel per step.
 //!
 //! What is compared: the held (converged) points of the stop-and-go loading, through one fit
-//! of `ln P` against `D` over `0.70 <= D <= 0.95` ([`pressure_at_density`]), averaged over four
-//! fills (granule seeds 1 to 4; `CONVERGENCE_FILLS=n` sets another count). On 300 granules
-//! single held points scatter by about 10% (force chains forming and giving way) and the
-//! fitted pressure by 3-5% from one fill to the next, so one fill cannot resolve 5%, and four
-//! resolve it only just: any change of settings sends each fill down another trajectory, and
-//! a mean of four moves by a few percent for that alone (in the f64 build, whose trajectories
-//! differ from f32's, the time-step check reads +1.4% / +9.2%).
+//! of `ln P` against `D` over `0.70 <= D <= 0.95` ([`pressure_at_density`]), averaged over
+//! sixteen fills (granule seeds 1 to 16; `CONVERGENCE_FILLS=n` sets another count). On 300
+//! granules single held points scatter by about 10% (force chains forming and giving way)
+//! and the fitted pressure by 4-5% at D 0.8 and 6-9% at D 0.9 from one fill to the next (the
+//! MCC curve is steep there: `d ln P / d D` about 7.6), so a mean of four carries a standard
+//! error of 2-4.5% and cannot resolve 5%: with four fills the stiffness check read +5.5% at D
+//! 0.9 where sixteen read +2.0%. Sixteen fills (standard errors 1.4-1.8% and 2-3%) take
+//! about four minutes for the four checks.
 //!
-//! Measured means at D 0.8 / 0.9 on the default scene's settings (20 mm/s, 32 kHz contacts,
-//! overlap bound 5e-2, the return mapping's relief 0.5, the Heckel step 0.2, 20-step holds),
-//! four fills, 135.4 / 223.3 MPa: travel halved +2.2% / +1.5%, time step halved -1.6% /
-//! +1.0%, stiffness doubled with dt / sqrt 2 -1.7% / -0.9% (the three run in CI, about a
-//! minute). Stiffness doubled at the same dt, -2.5% / -5.3%, is the ignored test (`cargo test
-//! --release --test convergence -- --include-ignored`): the substep then resolves the spring
-//! less well (`2 pi f dt / substeps` 5 to 7.1), and stiffer contacts at the same dt (64 and
-//! 128 kHz) passed the travel check while moving the curve by 20-35% and failed the time-step
-//! check.
+//! Measured means at D 0.8 / 0.9 on the default scene's settings (the MCC curve by
+//! exponential hardening, 5e-5 s and 40 mm/s, 32 kHz contacts, overlap bound 5e-2, the return
+//! mapping's relief 0.5, the Heckel step 0.2, deceleration 120 and 20-step holds, the
+//! approach's last travel 3e-4 of the height), sixteen fills, 153.2 / 353.5 MPa: travel
+//! halved +2.5% / +0.8%, time step halved -0.7% / +1.9%, stiffness doubled with dt / sqrt 2
+//! +0.5% / +2.0%, stiffness doubled at the same dt -0.4% / +4.7% (inside the bound by less than
+//! its standard error).
 //!
-//! Sixteen fills (scratch runs of these functions): 136.3 / 226.6 MPa, travel halved +3.5% /
-//! +1.5%, stiffness doubled with dt / sqrt 2 -2.3% / -1.2%. On the settings before session 7
-//! (relief 1, strain increments only, 80-step holds, the approach to 1e-6 of the height, the
-//! fill on the compression's contacts): 134.7 / 219.6 MPa, +4.0% / +1.8% and -4.7% / -3.5%,
-//! at three times the steps. Stiffer contacts lower the curve as faster loading does (the
-//! travel check's sign); not the elastic overlap, whose halving would raise it.
+//! What made the MCC curve converge (each sixteen fills, scratch runs of these functions):
+//! at 1e-4 s (`2 pi f dt / substeps` = 5) the time-step check read -2.5% / +7.2% and
+//! +0.4% / +9.8% on four fills: the stiffer spring response of a better-resolved substep
+//! matters near lock-up, where the MCC curve's D 0.9 lies; from 5e-5 to 2.5e-5 s it moves
+//! by +1.9%, and 5e-5 s at twice the speed keeps the travel per step, so the stroke costs
+//! the same steps. The deceleration over 120 steps instead of 60: the travel check at 60
+//! read +5.5% / -0.5% (145.5 -> 153.5 MPa at D 0.8), at 120 and a quarter of the travel the
+//! curve sits at 153.4 / 327.9 (1e-4 s), within 2.6% of 120's; the approach's last travel 3e-4
+//! instead of 3e-5 changes it by less than the fills' scatter (deceleration 120: 157.3 and
+//! 156.1 MPa at D 0.8) for 27% fewer steps.
 //!
-//! The MCC-curve scene (`assets/punch_press_mcc.ron`, exponential hardening) on the same
-//! small scene, sixteen fills (a scratch run of this file's functions): 145.5 / 324.9 MPa,
-//! travel halved +5.5% / -0.5%, stiffness doubled with dt / sqrt 2 -3.8% / -0.2%: past the
-//! bound at D 0.8, which is why it is not the default.
+//! The base-hardening scene (`assets/punch_press_base.ron`, session 7's default: 1e-4 s,
+//! deceleration 60), sixteen fills: 136.3 / 226.6 MPa, travel halved +3.5% / +1.5%, stiffness
+//! doubled with dt / sqrt 2 -2.3% / -1.2%.
 #![cfg(feature = "report")]
 
 use std::sync::OnceLock;
@@ -50,7 +52,7 @@ fn seeds() -> Vec<u64> {
         .ok()
         .and_then(|v| v.parse::<u64>().ok())
         .filter(|&n| n >= 1)
-        .unwrap_or(4);
+        .unwrap_or(16);
     (1..=n).collect()
 }
 
@@ -70,8 +72,10 @@ fn small(seed: u64) -> PressConfig {
     c
 }
 
-/// Travel per step times `k`: the speed times `k`, the deceleration and hold `1 / k` steps.
+/// Travel per step times `k`: the speed times `k`, the deceleration and hold `1 / k` steps,
+/// the approach's last travel per step (`stop_tolerance`) times `k`.
 fn travel(c: &mut PressConfig, k: f64) {
+    c.compression.stop_tolerance *= k;
     if let Loading::Displacement { speed_mm_per_s } = &mut c.compression.loading {
         *speed_mm_per_s *= k;
     }
@@ -89,7 +93,8 @@ fn stiffness_doubled(c: &mut PressConfig) {
 }
 
 /// The contact stiffness doubled at the same time step: the substep resolves the spring
-/// less well (`2 pi f dt / substeps` 5 to 7.1).
+/// less well (`2 pi f dt / substeps` 2.5 to 3.6; at 1e-4 s, 5 to 7.1, this check read -2.5%
+/// / -5.3% on the base-hardening scene's four fills).
 fn stiffness_doubled_same_dt(c: &mut PressConfig) {
     c.scale_contact_stiffness(2.0, false);
 }
@@ -185,8 +190,7 @@ fn doubling_the_contact_stiffness_moves_the_curve_by_less_than_5_percent() {
 }
 
 #[test]
-#[ignore = "not met: stiffness doubled at the same dt moves P at D 0.8 / 0.9 by -2.5% / -5.3% (4 fills)"]
-fn doubling_the_contact_stiffness_at_the_same_time_step() {
+fn doubling_the_contact_stiffness_at_the_same_time_step_moves_the_curve_by_less_than_5_percent() {
     let stiff = mean_pressures(stiffness_doubled_same_dt);
     assert_within_5_percent("contact stiffness doubled, same dt", base(), stiff);
 }

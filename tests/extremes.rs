@@ -40,18 +40,20 @@ mod support {
     use rapier_powder::press::{Phase, Press, PressConfig, PressOutcome, PressRow};
     use rapier_powder::{GranuleInfo, PowderError};
 
-    /// The default scene shrunk to 150 granules in a 3.5 mm bore (a bed about eight granule
-    /// diameters deep), compressed in 10% increments to 30 MPa, no ejection; a run takes
-    /// about 3,000 steps. The increments are strain increments only and the approach ends at
+    /// The base-hardening scene (`assets/punch_press_base.ron`: the default scene with the
+    /// law `use_hardening base`, h = 1, c0 30, whose models the cases below take to their
+    /// edges) shrunk to 150 granules in a 3.5 mm bore (a bed about eight granule diameters
+    /// deep), compressed in 10% increments to 30 MPa, no ejection; a run takes about 3,000
+    /// steps. The increments are strain increments only and the approach ends at
     /// 1e-6 of the height (the default scene's Heckel step and 3e-5 are `tests/press.rs`'s):
     /// every extreme then holds several points, and a stroke ending on its density target
     /// reaches it to f32's resolution.
     pub fn small() -> PressConfig {
         let mut c = PressConfig::from_ron_file(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/assets/punch_press.ron"
+            "/assets/punch_press_base.ron"
         ))
-        .expect("default scene");
+        .expect("base-hardening scene");
         c.granules.count = 150;
         c.die.bore_diameter_mm = 3.5;
         c.die.height_mm = 10.0;
@@ -409,8 +411,17 @@ fn extremely_compressible_granules_reach_full_density_and_carry_rising_load() {
         p_end > p_full && p_end >= 200.0,
         "load after full compaction: {p_full} -> {p_end} MPa; (pressure, max alpha): {curve:?}"
     );
+    // Fully compacted granules stay so under the rising load, to the elastic branch's give:
+    // with elastic dilation on, a granule whose pressure dips by dp dilates by d c dp, and
+    // at d c = 0.05 x 1e4 = 500 a force chain's flicker of 1e-8 Y reads 5e-6 (measured:
+    // 0.999997 at one held point).
     for r in &loading[first_full..] {
-        assert_eq!(r.max_alpha, 1.0, "step {}", r.step);
+        assert!(
+            r.max_alpha >= 1.0 - 1e-5,
+            "step {}: max alpha {}",
+            r.step,
+            r.max_alpha
+        );
     }
     assert!(run.outcome.max_relative_density > run.outcome.fill_relative_density + 0.2);
 }
@@ -675,6 +686,18 @@ fn large_time_step() {
     let mut c = small();
     c.numerics.fill_dt_s = f64::INFINITY;
     assert_refused(c, "numerics.fill_dt_s", f64::INFINITY, "[1e-7, 1e-3] s");
+    // The ejection's own step: the same range, and the same spring-resolution bound.
+    let mut c = small();
+    c.numerics.ejection_dt_s = Some(f64::NAN);
+    assert_refused(c, "numerics.ejection_dt_s", f64::NAN, "[1e-7, 1e-3] s");
+    let mut c = small();
+    c.numerics.ejection_dt_s = Some(3e-4);
+    assert_refused_because(
+        c,
+        "numerics.ejection_dt_s",
+        3e-4,
+        "s at this contact frequency and substep count",
+    );
 }
 
 #[test]

@@ -7,9 +7,13 @@ use rapier_powder::press::{
     Phase, Press, PressConfig, PressOutcome, PressRow, TARGET_PRESSURE_AIM,
 };
 
-/// The default scene with 300 granules and a short stroke to 60 MPa.
+/// The base-hardening scene (`assets/punch_press_base.ron`: the default scene's die, fill,
+/// contacts and phases with a Heckel law per granule, `use_hardening base`, at 1e-4 s and 20
+/// mm/s) with 300 granules and a short stroke to 60 MPa. The figures these tests quote were
+/// measured on it; the default (MCC) scene's curve is `tests/convergence.rs`'s.
 fn small() -> PressConfig {
-    let mut c = PressConfig::from_ron_file("assets/punch_press.ron").expect("default scene");
+    let mut c =
+        PressConfig::from_ron_file("assets/punch_press_base.ron").expect("base-hardening scene");
     c.granules.count = 300;
     // A 5 mm bore keeps 300 granules a bed about ten diameters deep.
     c.die.bore_diameter_mm = 5.0;
