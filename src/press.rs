@@ -192,7 +192,7 @@ pub struct NumericsConfig {
     pub unloading_damping_per_s: f64,
     /// Time step of the ejection, s; `None`, the default, is `dt_s`. The ejection is not part
     /// of the converged curve, and the tablet jams at some speeds: on the default scene at
-    /// 200 mm/s and 1e-4 s (20 um a step) the wall resists 470 N, while at 250 mm/s and at
+    /// 200 mm/s and 1e-4 s (20 um a step) the wall resists about 500 N, while at 250 mm/s and at
     /// 400 mm/s with 5e-5 s the bottom granules wedged against the wall and the kinematic
     /// punch drove through them (overlaps past the radius). The default scene takes
     /// `Some(1e-4)` with 200 mm/s: the stable ejection in half the steps of `dt_s` 5e-5.
@@ -244,7 +244,11 @@ pub struct CompressionConfig {
     /// Stop at this compact relative density, if reached first (displacement loading ends its
     /// last increment exactly there). Defaults to 0.95.
     pub target_relative_density: f64,
-    /// Steps over which a displacement-driven punch decelerates onto a stop. Defaults to 50.
+    /// Steps over which a displacement-driven punch decelerates onto a stop (its travel a
+    /// step `min(v, remaining / decel_steps)`, and it accelerates over as many). The default
+    /// scene takes 120: on the convergence test's scene (sixteen fills, the MCC curve) 60
+    /// left the held curve 5.5% low at D 0.8 against half the travel per step, 120 within
+    /// 2.6% of a quarter of it; the bed relaxes on the way in. Defaults to 50.
     pub decel_steps: usize,
     /// Stop-and-go loading of a displacement-driven punch: it advances by this fraction of
     /// the current compact height, decelerates to rest, holds for `hold_steps` and records a
@@ -270,9 +274,12 @@ pub struct CompressionConfig {
     /// `decel_steps * ln 10` steps per stop. On the convergence test's 300-granule scene
     /// (sixteen fills, the scene's settings before `relief_factor` 0.5) 1e-5 moved the
     /// pressure at D 0.8 / 0.9 by -0.1% / -0.3% from 1e-6's, for 22% fewer steps; 1e-4 by
-    /// -2.1% / -1.4%, for 43% fewer. The default scene takes 3e-5 (a last travel of 50-150
-    /// nm, a tenth of the contacts' mean elastic overlap): against 1e-5, +0.4% / +0.4% for
-    /// 12% fewer steps. Defaults to 1e-6.
+    /// -2.1% / -1.4%, for 43% fewer. The base-hardening scene takes 3e-5 (a last travel of
+    /// 50-150 nm, a tenth of the contacts' mean elastic overlap): against 1e-5, +0.4% / +0.4%
+    /// for 12% fewer steps. The default scene, decelerating over 120 steps, takes 3e-4 (about
+    /// 1 um a step, half its cruise): against 1e-4, 157.3 against 156.1 MPa at D 0.8 (within
+    /// the fills' scatter) for 27% fewer steps. The punch holds exactly on its stop whatever
+    /// the tolerance (see `hold_steps`). Defaults to 1e-6.
     pub stop_tolerance: f64,
 }
 
