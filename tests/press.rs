@@ -50,11 +50,14 @@ fn converged_loading(rows: &[PressRow]) -> Vec<&PressRow> {
         .collect()
 }
 
-#[test]
-fn densifies_balances_and_recovers() {
-    let (outcome, rows, _) = run(small());
+/// What every compaction to 60 MPa must show, whatever the scene's law: the held points
+/// densify monotonically from the fill (mean alpha with them), no granule leaves the die
+/// before ejection, the loads balance at the end of the dwell (upper = lower + wall friction,
+/// within 2%), the frictional wall carries load while the punch moves, and the tablet
+/// recovers on unloading (elastic dilation on).
+fn densifies_balances_and_recovers_on(outcome: &PressOutcome, rows: &[PressRow]) {
     // Densification: the converged loading points rise monotonically from the fill value.
-    let loading = converged_loading(&rows);
+    let loading = converged_loading(rows);
     assert!(loading.len() >= 4, "{} converged points", loading.len());
     for w in loading.windows(2) {
         assert!(w[1].relative_density > w[0].relative_density);
@@ -64,6 +67,73 @@ fn densifies_balances_and_recovers() {
     assert!(last.relative_density > outcome.fill_relative_density + 0.1);
     assert!(last.mean_alpha > 0.55);
     assert!(outcome.max_punch_pressure_mpa >= 60.0);
+
+    // No granule leaves the die before ejection.
+    for r in rows {
+        assert_eq!(
+            r.granules_in_die, 300,
+            "a granule left the die at step {}",
+            r.step
+        );
+    }
+
+    // Force balance at the end of the dwell: the upper punch's load goes to the lower punch
+    // and, by wall friction, to the die wall. The sum of the three, over the upper force, is
+    // the unbalanced part (bed weight at scale s, dashpot residue): within 2%.
+    let end = rows
+        .iter()
+        .rfind(|r| r.phase == Phase::Dwell)
+        .expect("dwell rows");
+    eprintln!(
+        "end of dwell: upper {:.2} N, lower {:.2} N, wall friction {:.2} N",
+        end.upper_force_n, end.lower_force_n, end.wall_friction_n
+    );
+    let residual =
+        (end.upper_force_n - end.lower_force_n - end.wall_friction_n) / end.upper_force_n;
+    assert!(residual.abs() < 0.02, "force balance residual {residual}");
+    // While the punch moves the frictional wall carries part of the load (downward). At rest
+    // Rapier's friction, which has no tangential spring, relaxes: the dwell's residue is small.
+    let moving_wall_load = rows
+        .iter()
+        .filter(|r| r.phase == Phase::Compression && !r.converged && r.punch_pressure_mpa > 20.0)
+        .map(|r| r.wall_friction_n / r.upper_force_n.max(1e-12))
+        .fold(f64::NEG_INFINITY, f64::max);
+    eprintln!("largest wall share of the punch load while moving: {moving_wall_load:.3}");
+    // (measured 0.19 of the punch load at wall friction 0.25 on both scenes, session 8)
+    assert!(moving_wall_load > 0.003, "a frictional wall carries load");
+
+    // Elastic recovery with elastic_dilation on.
+    let recovery = outcome.elastic_recovery_percent.expect("unloading ran");
+    eprintln!("elastic recovery {recovery:.2}%");
+    assert!(recovery > 0.5, "recovery {recovery}%");
+}
+
+#[test]
+fn the_default_scene_densifies_balances_and_recovers() {
+    // The default (MCC) scene shrunk as `small` shrinks the base one: its law and numerics
+    // (5e-5 s, 40 mm/s, deceleration 120), the same checks. Where the stroke lands against
+    // its target is the base scene's test below: on this curve the secant's extrapolation
+    // misses by more (52 -> 81 MPa for the 60 MPa target, one fill).
+    let mut c = PressConfig::from_ron_file("assets/punch_press.ron").expect("default scene");
+    let base = small();
+    c.granules = base.granules.clone();
+    c.die = base.die.clone();
+    c.compression.target_pressure_mpa = base.compression.target_pressure_mpa;
+    c.compression.increment_strain = base.compression.increment_strain;
+    c.compression.increment_heckel = base.compression.increment_heckel;
+    c.phases.dwell_steps = base.phases.dwell_steps;
+    c.phases.ejection = false;
+    c.record_every = 1;
+    let (outcome, rows, _) = run(c);
+    densifies_balances_and_recovers_on(&outcome, &rows);
+}
+
+#[test]
+fn densifies_balances_and_recovers() {
+    let (outcome, rows, _) = run(small());
+    densifies_balances_and_recovers_on(&outcome, &rows);
+    let loading = converged_loading(&rows);
+    let last = loading.last().unwrap();
     // The stroke ends on its 60 MPa target, not up to an increment (8% of the height) past
     // it: the last increment is aimed 2% past the target by a secant through the two held
     // points before it (`ln P` against `D`), shortened when the secant says a full increment
@@ -113,45 +183,6 @@ fn densifies_balances_and_recovers() {
             last.relative_density
         );
     }
-
-    // No granule leaves the die before ejection.
-    for r in &rows {
-        assert_eq!(
-            r.granules_in_die, 300,
-            "a granule left the die at step {}",
-            r.step
-        );
-    }
-
-    // Force balance at the end of the dwell: the upper punch's load goes to the lower punch
-    // and, by wall friction, to the die wall. The sum of the three, over the upper force, is
-    // the unbalanced part (bed weight at scale s, dashpot residue): within 2%.
-    let end = rows
-        .iter()
-        .rfind(|r| r.phase == Phase::Dwell)
-        .expect("dwell rows");
-    eprintln!(
-        "end of dwell: upper {:.2} N, lower {:.2} N, wall friction {:.2} N",
-        end.upper_force_n, end.lower_force_n, end.wall_friction_n
-    );
-    let residual =
-        (end.upper_force_n - end.lower_force_n - end.wall_friction_n) / end.upper_force_n;
-    assert!(residual.abs() < 0.02, "force balance residual {residual}");
-    // While the punch moves the frictional wall carries part of the load (downward). At rest
-    // Rapier's friction, which has no tangential spring, relaxes: the dwell's residue is small.
-    let moving_wall_load = rows
-        .iter()
-        .filter(|r| r.phase == Phase::Compression && !r.converged && r.punch_pressure_mpa > 20.0)
-        .map(|r| r.wall_friction_n / r.upper_force_n.max(1e-12))
-        .fold(f64::NEG_INFINITY, f64::max);
-    eprintln!("largest wall share of the punch load while moving: {moving_wall_load:.3}");
-    // (measured 0.009 of the punch load at wall friction 0.25)
-    assert!(moving_wall_load > 0.003, "a frictional wall carries load");
-
-    // Elastic recovery with elastic_dilation on.
-    let recovery = outcome.elastic_recovery_percent.expect("unloading ran");
-    eprintln!("elastic recovery {recovery:.2}%");
-    assert!(recovery > 0.5, "recovery {recovery}%");
 }
 
 #[test]
