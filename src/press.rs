@@ -519,25 +519,20 @@ impl PressConfig {
         let omega = 2.0 * PI * self.numerics.contact_frequency_hz;
         let substeps = self.numerics.substeps as f64;
         let limit = MAX_SPRING_PHASE * substeps / omega;
-        if omega * self.numerics.dt_s / substeps > MAX_SPRING_PHASE {
-            return Err(out_of_range(
-                "numerics.dt_s (a substep must resolve the contact spring: 2 pi f dt / \
-                 substeps <= 12)",
-                self.numerics.dt_s,
-                format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
-            ));
-        }
-        if let Some(dt) = self
-            .numerics
-            .ejection_dt_s
-            .filter(|&dt| omega * dt / substeps > MAX_SPRING_PHASE)
-        {
-            return Err(out_of_range(
-                "numerics.ejection_dt_s (a substep must resolve the contact spring: 2 pi f dt \
-                 / substeps <= 12)",
-                dt,
-                format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
-            ));
+        for (field, dt) in [
+            ("numerics.dt_s", Some(self.numerics.dt_s)),
+            ("numerics.ejection_dt_s", self.numerics.ejection_dt_s),
+        ] {
+            if let Some(dt) = dt.filter(|&dt| omega * dt / substeps > MAX_SPRING_PHASE) {
+                return Err(out_of_range(
+                    format!(
+                        "{field} (a substep must resolve the contact spring: 2 pi f dt / \
+                         substeps <= 12)"
+                    ),
+                    dt,
+                    format!("[1e-7, {limit:.3e}] s at this contact frequency and substep count"),
+                ));
+            }
         }
         match self.compression.loading {
             Loading::Displacement { speed_mm_per_s } => {
