@@ -245,18 +245,6 @@ fn scene(args: &Args) -> Result<PressConfig, Box<dyn std::error::Error>> {
     Ok(c)
 }
 
-/// Multiplies the punch travel per step by `k`: speed x k, deceleration and hold steps / k
-/// (so every stop and hold lasts as long in time), and the approach's last travel per step
-/// (`stop_tolerance`) x k.
-fn scale_travel(c: &mut PressConfig, k: f64) {
-    c.compression.stop_tolerance *= k;
-    if let Loading::Displacement { speed_mm_per_s } = &mut c.compression.loading {
-        *speed_mm_per_s *= k;
-    }
-    c.compression.decel_steps = ((c.compression.decel_steps as f64 / k).round() as usize).max(1);
-    c.compression.hold_steps = ((c.compression.hold_steps as f64 / k).round() as usize).max(1);
-}
-
 /// Sets the granule count, raising the die when the loose column needs it.
 fn set_count(c: &mut PressConfig, n: usize) {
     c.granules.count = n;
@@ -305,7 +293,7 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
             "reference",
             format!("{}, resize_tolerance 0", travel(0.25)),
             |c| {
-                scale_travel(c, 0.25);
+                c.scale_travel(0.25);
                 c.coupling.resize_tolerance = 0.0;
             },
         ),
@@ -313,13 +301,13 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
             "reference_half",
             format!("{}, resize_tolerance 0", travel(0.125)),
             |c| {
-                scale_travel(c, 0.125);
+                c.scale_travel(0.125);
                 c.coupling.resize_tolerance = 0.0;
             },
         ),
         Variant::new("default", "the scene as it is".into(), |_| {}),
-        Variant::new("travel_x2", travel(2.0), |c| scale_travel(c, 2.0)),
-        Variant::new("travel_half", travel(0.5), |c| scale_travel(c, 0.5)),
+        Variant::new("travel_x2", travel(2.0), |c| c.scale_travel(2.0)),
+        Variant::new("travel_half", travel(0.5), |c| c.scale_travel(0.5)),
         Variant::new(
             "relief_1",
             "coupling.relief_factor 1 (the relief of a granule and its neighbours shrinking alike)"

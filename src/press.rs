@@ -732,6 +732,20 @@ impl PressConfig {
             self.numerics.dt_s /= k.sqrt();
         }
     }
+
+    /// The punch travel per step times `k`: a displacement-driven punch's speed times `k`,
+    /// the deceleration and hold `1 / k` times the steps (at least one; every stop and hold
+    /// lasts as long in time), and the approach's last travel (`stop_tolerance`) times `k`.
+    /// The convergence checks, the trade-off study and the presets use it.
+    pub fn scale_travel(&mut self, k: f64) {
+        let c = &mut self.compression;
+        if let Loading::Displacement { speed_mm_per_s } = &mut c.loading {
+            *speed_mm_per_s *= k;
+        }
+        c.decel_steps = ((c.decel_steps as f64 / k).round() as usize).max(1);
+        c.hold_steps = ((c.hold_steps as f64 / k).round() as usize).max(1);
+        c.stop_tolerance *= k;
+    }
 }
 
 /// Rapier's contact softness: `f` for contacts between dynamic bodies, `2 f` against fixed

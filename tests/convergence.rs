@@ -72,17 +72,6 @@ fn small(seed: u64) -> PressConfig {
     c
 }
 
-/// Travel per step times `k`: the speed times `k`, the deceleration and hold `1 / k` steps,
-/// the approach's last travel per step (`stop_tolerance`) times `k`.
-fn travel(c: &mut PressConfig, k: f64) {
-    c.compression.stop_tolerance *= k;
-    if let Loading::Displacement { speed_mm_per_s } = &mut c.compression.loading {
-        *speed_mm_per_s *= k;
-    }
-    c.compression.decel_steps = (c.compression.decel_steps as f64 / k).round() as usize;
-    c.compression.hold_steps = (c.compression.hold_steps as f64 / k).round() as usize;
-}
-
 /// The contact stiffness times 2 (natural frequency times sqrt 2) at the default scene's
 /// force scale, with the time step scaled with the contact period (`dt / sqrt 2`, so a
 /// substep resolves the stiffer spring as it did the default one: `2 pi f dt / substeps`
@@ -179,7 +168,7 @@ fn assert_within_5_percent(what: &str, base: [f64; 2], other: [f64; 2]) {
 
 #[test]
 fn halving_the_travel_per_step_moves_the_curve_by_less_than_5_percent() {
-    let half = mean_pressures(|c| travel(c, 0.5));
+    let half = mean_pressures(|c| c.scale_travel(0.5));
     assert_within_5_percent("travel per step halved", base(), half);
 }
 
