@@ -222,11 +222,13 @@ fn scene(args: &Args) -> Result<PressConfig, Box<dyn std::error::Error>> {
         c.granules.count = 150;
         c.die.bore_diameter_mm = 3.5;
         c.die.height_mm = 10.0;
+        c.die.feed_frame_mm = 0.0;
         c.compression.target_pressure_mpa = 120.0;
     } else {
         c.granules.count = 300;
         c.die.bore_diameter_mm = 5.0;
         c.die.height_mm = 12.0;
+        c.die.feed_frame_mm = 0.0;
         c.compression.target_pressure_mpa = 250.0;
     }
     c.compression.target_relative_density = 0.93;
@@ -234,9 +236,10 @@ fn scene(args: &Args) -> Result<PressConfig, Box<dyn std::error::Error>> {
     c.phases.dwell_steps = 200;
     c.phases.unloading = false;
     c.phases.ejection = false;
-    if !matches!(c.compression.loading, Loading::Displacement { .. }) {
+    if !c.compression.loading.is_kinematic() {
         return Err(format!(
-            "{}: the study needs displacement loading (compression.loading: displacement(...))",
+            "{}: the study needs a kinematic punch (compression.loading: displacement(...) or \
+             strain_rate(...))",
             args.config.display()
         )
         .into());
@@ -261,22 +264,23 @@ fn set_count(c: &mut PressConfig, n: usize) {
     }
 }
 
-fn speed_of(c: &PressConfig) -> f64 {
+/// The punch's speed, or its strain rate, times `k`, in words.
+fn speed_of(c: &PressConfig, k: f64) -> String {
     match c.compression.loading {
-        Loading::Displacement { speed_mm_per_s } => speed_mm_per_s,
-        Loading::Force { .. } => f64::NAN,
+        Loading::Displacement { speed_mm_per_s } => format!("speed {} mm/s", speed_mm_per_s * k),
+        Loading::StrainRate { per_s } => format!("strain rate {} /s", per_s * k),
+        Loading::Force { .. } => "force-driven".into(),
     }
 }
 
 /// The variants, in run order.
 fn variants(base: &PressConfig) -> Vec<Variant> {
-    let v = speed_of(base);
     let (decel, hold) = (base.compression.decel_steps, base.compression.hold_steps);
     let tol = base.compression.stop_tolerance;
     let travel = |k: f64| {
         format!(
-            "speed {} mm/s, decel {} and hold {} steps, stop tolerance {:e} (travel per step x {k})",
-            v * k,
+            "{}, decel {} and hold {} steps, stop tolerance {:e} (travel per step x {k})",
+            speed_of(base, k),
             ((decel as f64 / k).round() as usize).max(1),
             ((hold as f64 / k).round() as usize).max(1),
             tol * k

@@ -7,14 +7,18 @@
 //! the bore radius `R` (a regular polygon of `wall_segments` sides, thick enough that no
 //! granule catches on or leaks between staves), and an upper punch comes down from above.
 //! Granules (balls, radii from the scene's size distribution) are placed at random without
-//! overlap in a tall column and settled under real gravity with the law frozen.
+//! overlap in a tall column and settled under real gravity with the law frozen. With a feed
+//! frame ([`DieConfig::feed_frame_mm`]) the wall stands die + frame high while they settle and
+//! is cut to the die's height before compression, as a press fills its die from a feed frame
+//! and compacts near the die's top: the tablet is then pushed out over the die's height, not
+//! the loose column's.
 //!
 //! # Phases
 //!
 //! | phase | what happens | ends when |
 //! |---|---|---|
-//! | fill | granules placed and settled, law frozen, real gravity, contacts at `fill_contact_frequency_hz` | the rms granule speed is below 1% of `sqrt(g r)`, or `settle_steps` |
-//! | compression | stop-and-go: the upper punch advances by `increment_strain` of the height (or `increment_heckel` along `ln(1 / (1 - D))` where that is more), decelerates to rest, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density (the last increment is shortened to end on it: see [`TARGET_PRESSURE_AIM`]) |
+//! | fill | granules placed and settled, law frozen, real gravity, contacts at `fill_contact_frequency_hz`; then the feed frame goes | the rms granule speed is below 1% of `sqrt(g r)`, or `settle_steps` |
+//! | compression | stop-and-go: the upper punch (at a speed, or at a strain rate: speed = rate x height) advances by `increment_strain` of the height (or `increment_heckel` along `ln(1 / (1 - D))` where that is more), accelerating over `accel_steps`, decelerates to rest over `decel_steps`, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density (the last increment is shortened to end on it: see [`TARGET_PRESSURE_AIM`]) |
 //! | dwell | upper punch held | `dwell_steps` |
 //! | unloading | upper punch retracts | it has left the compact |
 //! | ejection | lower punch pushes the tablet up and out, at `ejection_dt_s` when set | the tablet's bottom is above the die |
@@ -57,6 +61,10 @@ use crate::error::PowderError;
 /// one more, shorter increment.
 pub const TARGET_PRESSURE_AIM: f64 = 0.02;
 
+/// The lowest ball fraction a settled bed is assumed to reach when the die is checked for
+/// holding it ([`DieConfig::feed_frame_mm`]).
+const SETTLED_BALL_FRACTION: f64 = 0.45;
+
 /// The overlap bound `Pi = s Y r / k` the automatic force scale sets (see
 /// [`PressConfig::auto_force_scale`]).
 const OVERLAP_BOUND: f64 = 5e-2;
@@ -84,8 +92,16 @@ pub enum SizeDistribution {
 pub struct DieConfig {
     /// Bore diameter, mm (flat-to-flat of the polygon). Defaults to 10.
     pub bore_diameter_mm: f64,
-    /// Height of the die wall above the lower punch face, mm. Defaults to 16.
+    /// Height of the die wall above the lower punch face, mm: the settled bed must lie below
+    /// it (the upper punch enters the bore), and the ejection pushes the tablet this far.
+    /// Defaults to 16.
     pub height_mm: f64,
+    /// A feed frame: the wall extended this far above the die while the granules are filled
+    /// and settled, removed before compression, mm. A press fills its die from a feed frame
+    /// and compacts near the die's top; here it lets the loose column be taller than the die,
+    /// so the tablet is pushed out over the die's height, not the loose column's. 0 (the
+    /// default): no frame, the die holds the loose column.
+    pub feed_frame_mm: f64,
     /// Wall staves. Defaults to 48.
     pub wall_segments: usize,
 }
@@ -95,6 +111,7 @@ impl Default for DieConfig {
         DieConfig {
             bore_diameter_mm: 10.0,
             height_mm: 16.0,
+            feed_frame_mm: 0.0,
             wall_segments: 48,
         }
     }
@@ -224,6 +241,14 @@ pub enum Loading {
         /// Punch speed, mm/s.
         speed_mm_per_s: f64,
     },
+    /// Kinematic, position-based punch at a constant true (logarithmic) strain rate: its
+    /// speed is `per_s` times the current compact height, so a loose bed is crossed quickly
+    /// and the dense end, where the curve is steep, slowly (a compaction simulator's constant
+    /// strain-rate profile). Stops, holds and targets as for [`Loading::Displacement`].
+    StrainRate {
+        /// True strain rate `-d ln h / dt`, 1/s.
+        per_s: f64,
+    },
     /// A dynamic punch pushed by a pressure ramp, then held at that pressure.
     Force {
         /// Time to ramp the pressure up to the target, s.
@@ -231,11 +256,41 @@ pub enum Loading {
     },
 }
 
+impl Loading {
+    /// Whether the punch is kinematic and driven by its travel (stop-and-go loading).
+    pub fn is_kinematic(&self) -> bool {
+        !matches!(self, Loading::Force { .. })
+    }
+
+    /// The kinematic punch's speed times `k` (the speed or the strain rate); a force-driven
+    /// punch is left as it is.
+    pub fn scale_speed(&mut self, k: f64) {
+        match self {
+            Loading::Displacement { speed_mm_per_s } => *speed_mm_per_s *= k,
+            Loading::StrainRate { per_s } => *per_s *= k,
+            Loading::Force { .. } => {}
+        }
+    }
+
+    /// The kinematic punch's speed at a compact height, mm/s (`None` for a force-driven one).
+    pub fn speed_mm_per_s(&self, height_mm: f64) -> Option<f64> {
+        match *self {
+            Loading::Displacement { speed_mm_per_s } => Some(speed_mm_per_s),
+            Loading::StrainRate { per_s } => Some(per_s * height_mm),
+            Loading::Force { .. } => None,
+        }
+    }
+}
+
 /// Compression.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CompressionConfig {
-    /// The loading mode. Defaults to displacement at 30 mm/s.
+    /// The loading mode. Defaults to displacement at 30 mm/s; the default scene loads at a
+    /// true strain rate of 20 /s (117 mm/s at its fill, 33 mm/s at D 0.9), which takes 18%
+    /// fewer compression steps than session 8's constant 40 mm/s and leaves the held curve
+    /// within the fills' scatter of it (sixteen fills of the convergence scene: -1.7% / -1.0%
+    /// at D 0.8 / 0.9, standard errors 1.2-2.0%).
     pub loading: Loading,
     /// Stop at this upper-punch pressure, MPa (force mode: the dwell pressure). Displacement
     /// loading ends at the first held point at or past it, its last increment aimed
@@ -244,12 +299,22 @@ pub struct CompressionConfig {
     /// Stop at this compact relative density, if reached first (displacement loading ends its
     /// last increment exactly there). Defaults to 0.95.
     pub target_relative_density: f64,
-    /// Steps over which a displacement-driven punch decelerates onto a stop (its travel a
-    /// step `min(v, remaining / decel_steps)`, and it accelerates over as many). The default
-    /// scene takes 120: on the convergence test's scene (sixteen fills, the MCC curve) 60
-    /// left the held curve 5.5% low at D 0.8 against half the travel per step, 120 within
-    /// 2.6% of a quarter of it; the bed relaxes on the way in. Defaults to 50.
+    /// Steps over which a kinematic punch decelerates onto a stop (its travel a step
+    /// `min(v, remaining / decel_steps)`; it accelerates over `accel_steps`). The default
+    /// scene takes 90: on the convergence test's scene (sixteen fills, the MCC curve, the
+    /// strain-rate loading) 60 passed the travel check but not the time step's (halving dt at
+    /// the same travel per step, which halves each stop's duration, moved P at D 0.8 by
+    /// -6.2%: the bed relaxes on the way in, over time), 90 moved by -2.6% there. At session
+    /// 8's constant speed, 60 left the held curve 5.5% low at D 0.8 against half the travel
+    /// per step. Defaults to 50.
     pub decel_steps: usize,
+    /// Steps over which a displacement-driven punch accelerates from a hold to its speed
+    /// (its travel grows by `v / accel_steps` a step); `None`, the default, takes
+    /// `decel_steps`. The default scene takes 30: on the convergence test's scene (sixteen
+    /// fills) it moved the pressure at D 0.8 / 0.9 by +0.1% / -1.7% from 120's (inside the
+    /// fills' scatter) for 6% fewer steps; the deceleration, not the start, is what lets the
+    /// bed relax onto a held point.
+    pub accel_steps: Option<usize>,
     /// Stop-and-go loading of a displacement-driven punch: it advances by this fraction of
     /// the current compact height, decelerates to rest, holds for `hold_steps` and records a
     /// converged point, until a target is met. Defaults to 0.04.
@@ -292,6 +357,7 @@ impl Default for CompressionConfig {
             target_pressure_mpa: 200.0,
             target_relative_density: 0.95,
             decel_steps: 50,
+            accel_steps: None,
             increment_strain: 0.04,
             increment_heckel: 0.0,
             hold_steps: 100,
@@ -406,6 +472,7 @@ impl PressConfig {
         coupling.validate()?;
         positive("die.bore_diameter_mm", self.die.bore_diameter_mm)?;
         positive("die.height_mm", self.die.height_mm)?;
+        crate::config::non_negative("die.feed_frame_mm", self.die.feed_frame_mm)?;
         if self.die.wall_segments < 12 || self.die.wall_segments > 1024 {
             return Err(out_of_range(
                 "die.wall_segments",
@@ -538,6 +605,7 @@ impl PressConfig {
             Loading::Displacement { speed_mm_per_s } => {
                 positive("compression.loading.speed_mm_per_s", speed_mm_per_s)?
             }
+            Loading::StrainRate { per_s } => positive("compression.loading.per_s", per_s)?,
             Loading::Force { ramp_s } => positive("compression.loading.ramp_s", ramp_s)?,
         }
         positive(
@@ -641,14 +709,38 @@ impl PressConfig {
             ));
         }
         let column_mm = 1e3 * ball_volume / 0.3 / bore_area;
-        if column_mm > self.die.height_mm {
+        let wall_mm = self.die.height_mm + self.die.feed_frame_mm;
+        if column_mm > wall_mm {
+            // The wall that is short: the feed frame when there is one, else the die.
+            let (field, value, needed) = if self.die.feed_frame_mm > 0.0 {
+                (
+                    "die.feed_frame_mm",
+                    self.die.feed_frame_mm,
+                    column_mm - self.die.height_mm,
+                )
+            } else {
+                ("die.height_mm", self.die.height_mm, column_mm)
+            };
             return Err(out_of_range(
                 format!(
-                    "die.height_mm (the granules' loose column needs {column_mm:.1} mm: raise the \
-                     die or use fewer granules)"
+                    "{field} (the granules' loose column needs {column_mm:.1} mm of wall, die and \
+                     feed frame: raise it or use fewer granules)"
+                ),
+                value,
+                format!("[{needed:.1}, inf) mm for these granules"),
+            ));
+        }
+        // With a feed frame the settled bed must still lie in the die: balls settle to a
+        // solid fraction above 0.45 (the default scene's bed: 0.51).
+        let settled_mm = 1e3 * ball_volume / SETTLED_BALL_FRACTION / bore_area;
+        if self.die.feed_frame_mm > 0.0 && settled_mm > self.die.height_mm {
+            return Err(out_of_range(
+                format!(
+                    "die.height_mm (the settled bed may reach {settled_mm:.1} mm, at a ball \
+                     fraction of {SETTLED_BALL_FRACTION}: the die must hold it)"
                 ),
                 self.die.height_mm,
-                format!("[{column_mm:.1}, inf) mm for these granules"),
+                format!("[{settled_mm:.1}, inf) mm for these granules"),
             ));
         }
         Ok(())
@@ -733,16 +825,18 @@ impl PressConfig {
         }
     }
 
-    /// The punch travel per step times `k`: a displacement-driven punch's speed times `k`,
-    /// the deceleration and hold `1 / k` times the steps (at least one; every stop and hold
-    /// lasts as long in time), and the approach's last travel (`stop_tolerance`) times `k`.
+    /// The punch travel per step times `k`: a kinematic punch's speed (or strain rate) times
+    /// `k`, the acceleration, deceleration and hold `1 / k` times the steps (at least one;
+    /// every start, stop and hold lasts as long in time), and the approach's last travel
+    /// (`stop_tolerance`) times `k`.
     /// The convergence checks, the trade-off study and the presets use it.
     pub fn scale_travel(&mut self, k: f64) {
         let c = &mut self.compression;
-        if let Loading::Displacement { speed_mm_per_s } = &mut c.loading {
-            *speed_mm_per_s *= k;
-        }
+        c.loading.scale_speed(k);
         c.decel_steps = ((c.decel_steps as f64 / k).round() as usize).max(1);
+        c.accel_steps = c
+            .accel_steps
+            .map(|a| ((a as f64 / k).round() as usize).max(1));
         c.hold_steps = ((c.hold_steps as f64 / k).round() as usize).max(1);
         c.stop_tolerance *= k;
     }
@@ -840,7 +934,64 @@ struct Parts {
     lower: ColliderHandle,
     upper_body: RigidBodyHandle,
     upper: ColliderHandle,
-    staves: Vec<(ColliderHandle, [f64; 2])>,
+    /// The die wall's staves: body, collider and the outward normal `(cos, sin)` in `x, z`.
+    staves: Vec<(RigidBodyHandle, ColliderHandle, [f64; 2])>,
+}
+
+/// The wall's friction combine rule: it outranks the granules' Average, so granule-wall
+/// friction is exactly `granule_wall` (Min when it is below the granule friction, Max above).
+fn wall_combine_rule(f: &FrictionConfig) -> CoefficientCombineRule {
+    if f.granule_wall <= f.granule_granule {
+        CoefficientCombineRule::Min
+    } else {
+        CoefficientCombineRule::Max
+    }
+}
+
+/// The die wall's and the punches' thickness, m: four granule radii, at least a fifth of the
+/// bore radius.
+fn wall_thickness(config: &PressConfig) -> f64 {
+    (4.0 * 1e-3 * config.granules.mean_radius_mm).max(0.1e-3 * config.die.bore_diameter_mm)
+}
+
+/// Inserts the die wall from the lower punch face up to `height`, m: a ring of overlapping
+/// fixed staves whose flat faces lie at the bore radius.
+fn insert_wall(
+    world: &mut PhysicsWorld,
+    config: &PressConfig,
+    height: f64,
+) -> Vec<(RigidBodyHandle, ColliderHandle, [f64; 2])> {
+    let bore_radius = 0.5e-3 * config.die.bore_diameter_mm;
+    let segments = config.die.wall_segments;
+    let thickness = wall_thickness(config);
+    let half_width = (bore_radius + thickness) * (PI / segments as f64).tan() * 1.05;
+    let wall_mu = config.friction.granule_wall as Real;
+    let wall_rule = wall_combine_rule(&config.friction);
+    let mut staves = Vec::with_capacity(segments);
+    for k in 0..segments {
+        let theta = 2.0 * PI * k as f64 / segments as f64;
+        let (s, c) = theta.sin_cos();
+        let centre = bore_radius + 0.5 * thickness;
+        let (b, h) = world.insert(
+            RigidBodyBuilder::fixed()
+                .translation(Vector::new(
+                    (centre * c) as Real,
+                    (0.5 * height) as Real,
+                    (centre * s) as Real,
+                ))
+                .rotation(Vector::new(0.0, -theta as Real, 0.0)),
+            ColliderBuilder::cuboid(
+                (0.5 * thickness) as Real,
+                (0.5 * height) as Real,
+                half_width as Real,
+            )
+            .friction(wall_mu)
+            .friction_combine_rule(wall_rule)
+            .collision_groups(WALL_GROUPS),
+        );
+        staves.push((b, h, [c, s]));
+    }
+    staves
 }
 
 /// A punch press being run: the world, the plugin and the record.
@@ -857,6 +1008,8 @@ pub struct Press {
     solid_volume: f64,
     upper_y: f64,
     lower_y: f64,
+    /// The wall's top, m: the die's, plus the feed frame's while it stands.
+    wall_top: f64,
     step: usize,
     compression_start: usize,
     /// Simulated time, s, and its value when compression started.
@@ -952,39 +1105,12 @@ impl Press {
         let height = 1e-3 * config.die.height_mm;
 
         let wall_mu = config.friction.granule_wall as Real;
-        // The wall's combine rule outranks the granules' Average, so granule-wall friction is
-        // exactly `granule_wall`: Min when it is below the granule friction, Max above.
-        let wall_rule = if config.friction.granule_wall <= config.friction.granule_granule {
-            CoefficientCombineRule::Min
-        } else {
-            CoefficientCombineRule::Max
-        };
-        let thickness = (4.0 * 1e-3 * config.granules.mean_radius_mm).max(0.2 * bore_radius);
-        let half_width = (bore_radius + thickness) * (PI / segments as f64).tan() * 1.05;
-        let mut staves = Vec::with_capacity(segments);
-        for k in 0..segments {
-            let theta = 2.0 * PI * k as f64 / segments as f64;
-            let (s, c) = theta.sin_cos();
-            let centre = bore_radius + 0.5 * thickness;
-            let (_, h) = world.insert(
-                RigidBodyBuilder::fixed()
-                    .translation(Vector::new(
-                        (centre * c) as Real,
-                        (0.5 * height) as Real,
-                        (centre * s) as Real,
-                    ))
-                    .rotation(Vector::new(0.0, -theta as Real, 0.0)),
-                ColliderBuilder::cuboid(
-                    (0.5 * thickness) as Real,
-                    (0.5 * height) as Real,
-                    half_width as Real,
-                )
-                .friction(wall_mu)
-                .friction_combine_rule(wall_rule)
-                .collision_groups(WALL_GROUPS),
-            );
-            staves.push((h, [c, s]));
-        }
+        let wall_rule = wall_combine_rule(&config.friction);
+        let thickness = wall_thickness(&config);
+        // With a feed frame the wall stands die + frame high while filling; it is cut to the
+        // die's height once the bed has settled.
+        let frame = 1e-3 * config.die.feed_frame_mm;
+        let staves = insert_wall(&mut world, &config, height + frame);
         let punch_r = (bore_radius * 0.995) as Real;
         let punch_half = (0.5 * thickness) as Real;
         let (lower_body, lower) = world.insert(
@@ -998,7 +1124,7 @@ impl Press {
                 .friction_combine_rule(wall_rule)
                 .collision_groups(PUNCH_GROUPS),
         );
-        let upper_start = height + 2.0 * thickness;
+        let upper_start = height + frame + 2.0 * thickness;
         let (upper_body, upper) = world.insert(
             RigidBodyBuilder::kinematic_position_based().translation(Vector::new(
                 0.0,
@@ -1076,7 +1202,10 @@ impl Press {
             let (_, c) = world.insert(
                 RigidBodyBuilder::dynamic()
                     .translation(Vector::new(p[0] as Real, p[1] as Real, p[2] as Real))
-                    .can_sleep(false),
+                    .can_sleep(false)
+                    // A ball's inertia is isotropic: its gyroscopic torque is zero, and
+                    // Rapier's per-substep correction of it only costs time.
+                    .gyroscopic_forces_enabled(false),
                 ColliderBuilder::ball(r as Real)
                     .friction(mu)
                     .restitution(0.0),
@@ -1102,6 +1231,7 @@ impl Press {
             solid_volume,
             upper_y: upper_start,
             lower_y: 0.0,
+            wall_top: height + frame,
             step: 0,
             compression_start: 0,
             clock_s: 0.0,
@@ -1215,7 +1345,7 @@ impl Press {
         let low = self.powder.force_on(self.parts.lower);
         let mut radial = 0.0;
         let mut wall_axial = 0.0;
-        for (h, [c, sn]) in &self.parts.staves {
+        for (_, h, [c, sn]) in &self.parts.staves {
             let f = self.powder.force_on(*h);
             radial += f[0] * c + f[2] * sn;
             wall_axial += -f[1];
@@ -1238,7 +1368,7 @@ impl Press {
                 let rr = (p.x as f64).hypot(p.z as f64);
                 rr < self.bore_radius
                     && (p.y as f64) > self.lower_y - 1e-9
-                    && (p.y as f64) < 1e-3 * self.config.die.height_mm
+                    && (p.y as f64) < self.wall_top
             })
             .count();
         let perimeter = 2.0
@@ -1314,6 +1444,23 @@ impl Press {
                 }
             }
         }
+        // The feed frame goes: the wall is cut to the die's height, which must hold the bed.
+        let die_top = 1e-3 * self.config.die.height_mm;
+        if self.wall_top > die_top {
+            let bed = self.bed_top() - self.lower_y;
+            if bed + 0.25 * r > die_top {
+                return Err(out_of_range(
+                    "die.height_mm (the settled bed stands above the die: raise the die)",
+                    self.config.die.height_mm,
+                    format!("[{:.2}, inf) mm for this fill", 1e3 * (bed + 0.25 * r)),
+                ));
+            }
+            for (body, _, _) in std::mem::take(&mut self.parts.staves) {
+                self.world.remove_body(body);
+            }
+            self.parts.staves = insert_wall(&mut self.world, &self.config, die_top);
+            self.wall_top = die_top;
+        }
         // The upper punch comes down to just above the bed.
         self.upper_y = self.bed_top() + 0.25 * r;
         let fill_height = self.upper_y - self.lower_y;
@@ -1338,12 +1485,16 @@ impl Press {
         let mut max_overlap = 0.0f64;
         let max_steps = 200_000usize;
         match c.loading {
-            Loading::Displacement { speed_mm_per_s } => {
+            Loading::Displacement { .. } | Loading::StrainRate { .. } => {
                 // Stop-and-go: each increment accelerates, travels, decelerates onto its stop
                 // (travel per step min(v, remaining / decel_steps)), holds, and records the
                 // converged point. Only the held points are free of the contacts' dashpot.
-                let v = 1e-3 * speed_mm_per_s * dt;
+                // `v` is the travel per step at the current height.
+                let loading = c.loading;
+                let travel_at =
+                    |height: f64| 1e-3 * loading.speed_mm_per_s(1e3 * height).unwrap_or(0.0) * dt;
                 let ramp = c.decel_steps.max(1) as f64;
+                let accel = c.accel_steps.unwrap_or(c.decel_steps).max(1) as f64;
                 loop {
                     let height = self.upper_y - self.lower_y;
                     let mut next = self.upper_y - c.increment_strain * height;
@@ -1360,7 +1511,8 @@ impl Press {
                     let mut travel = 0.0f64;
                     while self.upper_y - stop > c.stop_tolerance * height {
                         let remaining = self.upper_y - stop;
-                        travel = (travel + v / ramp).min(v).min(remaining / ramp);
+                        let v = travel_at(self.upper_y - self.lower_y);
+                        travel = (travel + v / accel).min(v).min(remaining / ramp);
                         self.upper_y -= travel.max(c.stop_tolerance * height);
                         self.advance()?;
                         max_overlap = max_overlap.max(self.last_overlap.0);
@@ -1490,8 +1642,7 @@ impl Press {
             }
             // The upper punch out of the way, then the lower punch pushes the tablet out, at
             // the ejection's own time step when the scene sets one.
-            self.upper_y =
-                1e-3 * self.config.die.height_mm + 0.5 * self.config.die.height_mm * 1e-3;
+            self.upper_y = 1.5e-3 * self.config.die.height_mm;
             let dt = self.config.numerics.ejection_dt_s.unwrap_or(dt);
             self.world.integration_parameters.dt = dt as Real;
             let v = 1e-3 * self.config.phases.ejection_speed_mm_per_s * dt;

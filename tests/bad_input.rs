@@ -138,6 +138,12 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
             "(0, inf)",
         ),
         (
+            |c| c.die.feed_frame_mm = -1.0,
+            "die.feed_frame_mm",
+            -1.0,
+            "[0, inf)",
+        ),
+        (
             |c| c.die.wall_segments = 11,
             "die.wall_segments",
             11.0,
@@ -270,6 +276,12 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
             "[0, 1]",
         ),
         (
+            |c| c.compression.loading = Loading::StrainRate { per_s: 0.0 },
+            "compression.loading.per_s",
+            0.0,
+            "(0, inf)",
+        ),
+        (
             |c| c.phases.unloading_speed_mm_per_s = 0.0,
             "phases.unloading_speed_mm_per_s",
             0.0,
@@ -344,11 +356,37 @@ fn a_scene_that_does_not_fit_reports_the_fields_own_value_and_the_limit() {
         } => (field, value, allowed),
         other => panic!("{other:?}"),
     };
+    // The loose column: the default scene fills from a 9 mm feed frame over its 7 mm die, so
+    // the frame is the wall that is short; without a frame, the die.
     let mut c = base();
     c.granules.count = 20_000;
+    let (field, value, allowed) = out_of_range(c);
+    assert!(field.starts_with("die.feed_frame_mm"), "{field}");
+    assert_eq!(value, 9.0, "{field} = {value}: the frame is 9 mm high");
+    let mut c = base();
+    c.granules.count = 20_000;
+    c.die.feed_frame_mm = 0.0;
     let (field, value, _) = out_of_range(c);
     assert!(field.starts_with("die.height_mm"), "{field}");
-    assert_eq!(value, 16.0, "{field} = {value}: the die is 16 mm high");
+    assert_eq!(value, 7.0, "{field} = {value}: the die is 7 mm high");
+    // The column's limit for the frame is what the die leaves to it.
+    let needed: f64 = allowed
+        .trim_start_matches('[')
+        .split(',')
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("allowed {allowed}"));
+    assert!(needed > 9.0, "{allowed}");
+    // The settled bed: a frame tall enough for the column, a die too low for the bed.
+    let mut c = base();
+    c.die.height_mm = 4.0;
+    c.die.feed_frame_mm = 20.0;
+    let (field, value, _) = out_of_range(c);
+    assert!(
+        field.starts_with("die.height_mm") && field.contains("settled bed"),
+        "{field}"
+    );
+    assert_eq!(value, 4.0);
     let mut c = base();
     c.granules.count = 300;
     let (field, value, _) = out_of_range(c);

@@ -41,7 +41,7 @@
 
 use std::sync::OnceLock;
 
-use rapier_powder::press::{Loading, Phase, Press, PressConfig};
+use rapier_powder::press::{Phase, Press, PressConfig};
 use rapier_powder::report::fits::pressure_at_density;
 
 const DENSITIES: [f64; 2] = [0.8, 0.9];
@@ -64,6 +64,8 @@ fn small(seed: u64) -> PressConfig {
     c.granules.seed = seed;
     c.die.bore_diameter_mm = 5.0;
     c.die.height_mm = 12.0;
+    // The 12 mm die holds the loose column: no feed frame.
+    c.die.feed_frame_mm = 0.0;
     c.compression.target_pressure_mpa = 500.0;
     c.compression.target_relative_density = 0.96;
     c.phases.dwell = false;
@@ -136,9 +138,7 @@ fn mean_pressures(change: impl Fn(&mut PressConfig) + Sync) -> [f64; 2] {
 /// deceleration, hold and dwell counted in the same number of steps.
 fn time_step_halved(c: &mut PressConfig) {
     c.numerics.dt_s *= 0.5;
-    if let Loading::Displacement { speed_mm_per_s } = &mut c.compression.loading {
-        *speed_mm_per_s *= 2.0;
-    }
+    c.compression.loading.scale_speed(2.0);
 }
 
 /// The default scene's pressures, computed once for all tests.

@@ -4,7 +4,7 @@
 
 use rapier_powder::Hardening;
 use rapier_powder::press::{
-    Phase, Press, PressConfig, PressOutcome, PressRow, TARGET_PRESSURE_AIM,
+    Loading, Phase, Press, PressConfig, PressOutcome, PressRow, TARGET_PRESSURE_AIM,
 };
 
 /// The base-hardening scene (`assets/punch_press_base.ron`: the default scene's die, fill,
@@ -111,7 +111,7 @@ fn densifies_balances_and_recovers_on(outcome: &PressOutcome, rows: &[PressRow])
 #[test]
 fn the_default_scene_densifies_balances_and_recovers() {
     // The default (MCC) scene shrunk as `small` shrinks the base one: its law and numerics
-    // (5e-5 s, 40 mm/s, deceleration 120), the same checks. Where the stroke lands against
+    // (5e-5 s, the strain rate 20 /s, deceleration 90), the same checks. Where the stroke lands against
     // its target is the base scene's test below: on this curve the secant's extrapolation
     // misses by more (52 -> 81 MPa for the 60 MPa target, one fill).
     let mut c = PressConfig::from_ron_file("assets/punch_press.ron").expect("default scene");
@@ -126,6 +126,100 @@ fn the_default_scene_densifies_balances_and_recovers() {
     c.record_every = 1;
     let (outcome, rows, _) = run(c);
     densifies_balances_and_recovers_on(&outcome, &rows);
+}
+
+/// A feed frame is wall while the granules settle and is gone before compression: the fill
+/// is the fill of a die as tall as die and frame (bit for bit: the same walls), nothing
+/// leaves the shorter die before the ejection, no fixed collider stands above it, and the
+/// ejection pushes the tablet out over the die's height alone.
+#[test]
+fn a_feed_frame_fills_like_a_die_as_tall_and_is_cut_away_before_compression() {
+    let mut tall = small();
+    tall.phases.ejection = true;
+    tall.phases.dwell_steps = 20;
+    tall.record_every = 10;
+    assert_eq!((tall.die.height_mm, tall.die.feed_frame_mm), (12.0, 0.0));
+    let mut framed = tall.clone();
+    framed.die.height_mm = 5.0;
+    framed.die.feed_frame_mm = 7.0;
+    let (tall_outcome, tall_rows, _) = run(tall);
+    let (outcome, rows, press) = run(framed);
+    assert_eq!(
+        outcome.fill_relative_density, tall_outcome.fill_relative_density,
+        "the same walls while filling"
+    );
+    let n = outcome.granules.0;
+    assert_eq!(outcome.granules, (n, n));
+    for r in rows.iter().filter(|r| r.phase != Phase::Ejection) {
+        assert_eq!(r.granules_in_die, n, "{:?} at step {}", r.phase, r.step);
+    }
+    for (_, co) in press.world.colliders.iter() {
+        let fixed = co
+            .parent()
+            .is_some_and(|b| press.world.bodies[b].is_fixed());
+        if fixed {
+            let top = co.compute_aabb().maxs.y as f64;
+            assert!(
+                top <= 5e-3 * (1.0 + 1e-5),
+                "a wall collider reaches {top} m"
+            );
+        }
+    }
+    // Both tablets end above their die: the lower punch stops within one ejection step of it.
+    let lower_end = |rows: &[PressRow]| rows.last().expect("rows").lower_punch_mm;
+    assert!(
+        (5.0..5.1).contains(&lower_end(&rows)),
+        "{}",
+        lower_end(&rows)
+    );
+    assert!(
+        (12.0..12.1).contains(&lower_end(&tall_rows)),
+        "{}",
+        lower_end(&tall_rows)
+    );
+    assert!(outcome.ejection_force_n.is_some_and(|f| f > 0.0));
+}
+
+/// Strain-rate loading moves the punch at the rate times the compact height: at cruise the
+/// travel per step is `per_s h dt` exactly, so it is fastest over the loose bed.
+#[test]
+fn strain_rate_loading_moves_the_punch_at_the_rate_times_the_height() {
+    let mut c = small();
+    let per_s = 10.0;
+    c.compression.loading = Loading::StrainRate { per_s };
+    c.compression.target_pressure_mpa = 20.0;
+    c.phases.dwell = false;
+    c.phases.unloading = false;
+    let dt = c.numerics.dt_s;
+    let (_, rows, _) = run(c);
+    let moving: Vec<(f64, f64)> = rows
+        .windows(2)
+        .filter(|w| {
+            w[0].phase == Phase::Compression
+                && w[1].phase == Phase::Compression
+                && w[1].step == w[0].step + 1
+        })
+        .map(|w| {
+            let travel = w[0].upper_punch_mm - w[1].upper_punch_mm;
+            let height = w[0].upper_punch_mm - w[0].lower_punch_mm;
+            (travel, travel / (height * dt))
+        })
+        .collect();
+    let fastest_rate = moving.iter().map(|m| m.1).fold(0.0, f64::max);
+    assert!(
+        (fastest_rate - per_s).abs() < 1e-9 * per_s,
+        "the largest travel per step over height x dt is {fastest_rate} /s"
+    );
+    let quarter = moving.len() / 4;
+    let fastest = |m: &[(f64, f64)]| m.iter().map(|m| m.0).fold(0.0, f64::max);
+    let (early, late) = (
+        fastest(&moving[..quarter]),
+        fastest(&moving[moving.len() - quarter..]),
+    );
+    assert!(
+        early > 1.3 * late,
+        "the punch crosses the loose bed faster: {early} against {late} mm a step"
+    );
 }
 
 #[test]
@@ -474,5 +568,5 @@ fn scenes_that_cannot_make_a_compact_are_refused() {
     let mut c = PressConfig::from_ron_file("assets/punch_press.ron").unwrap();
     c.granules.count = 20_000;
     let e = c.validate().unwrap_err().to_string();
-    assert!(e.contains("die.height_mm"), "{e}");
+    assert!(e.contains("die.feed_frame_mm"), "{e}");
 }
