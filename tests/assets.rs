@@ -270,7 +270,7 @@ fn every_bad_fixture_fails_with_its_error() {
 
 #[test]
 fn every_preset_loads_validates_and_orders_travel_per_step() {
-    use rapier_powder::press::{Loading, PressConfig};
+    use rapier_powder::press::PressConfig;
     let load = |name: &str| {
         let path = root().join(format!("assets/presets/{name}.ron"));
         let c = PressConfig::from_ron_file(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -288,9 +288,10 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
     // The presets differ from it only in the punch travel per step (speed, deceleration and
     // hold steps, the approach's last travel), and "accurate" also in the resize tolerance
     // (the trade-off study's `reference`).
-    let travel = |c: &PressConfig| match c.compression.loading {
-        Loading::Displacement { speed_mm_per_s } => speed_mm_per_s * c.numerics.dt_s,
-        Loading::Force { .. } => panic!("the presets are displacement-driven"),
+    // The travel per step at a compact height of 1 mm (the speed, or the strain rate).
+    let travel = |c: &PressConfig| match c.compression.loading.speed_mm_per_s(1.0) {
+        Some(v) => v * c.numerics.dt_s,
+        None => panic!("the presets are kinematic"),
     };
     let (fast, accurate) = (load("fast"), load("accurate"));
     assert!(travel(&fast) > travel(&default) && travel(&default) > travel(&accurate));
@@ -298,6 +299,7 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
         let mut same = c.clone();
         same.compression.loading = default.compression.loading;
         same.compression.decel_steps = default.compression.decel_steps;
+        same.compression.accel_steps = default.compression.accel_steps;
         same.compression.hold_steps = default.compression.hold_steps;
         same.compression.stop_tolerance = default.compression.stop_tolerance;
         same.coupling.resize_tolerance = default.coupling.resize_tolerance;
@@ -317,6 +319,10 @@ fn every_preset_loads_validates_and_orders_travel_per_step() {
         assert_eq!(
             c.compression.hold_steps as f64 * k,
             default.compression.hold_steps as f64
+        );
+        assert_eq!(
+            c.compression.accel_steps.map(|a| a as f64 * k),
+            default.compression.accel_steps.map(|a| a as f64)
         );
         let tol = c.compression.stop_tolerance / default.compression.stop_tolerance;
         assert!((tol - k).abs() < 1e-12, "stop tolerance x {tol}, not x {k}");
@@ -338,14 +344,19 @@ fn default_scene_is_mcc_by_exponential_hardening_and_the_base_scene_differs_in_t
     assert_eq!(base.material.hardening, Some(1.0));
     // Nothing else differs but the law and the numerics it was converged on (the base
     // scene keeps session 7's: 1e-4 s, 20 mm/s, deceleration 60, the approach to 3e-5 of the
-    // height, unloading 30 mm/s, the ejection at the compression's step).
+    // height, unloading 30 mm/s, the ejection at the compression's step; the default loads at
+    // a strain rate and starts each increment over 30 steps).
     let mut same = base.clone();
     same.settings.use_hardening = default.settings.use_hardening;
     same.material.compressibility = default.material.compressibility;
     same.material.hardening = default.material.hardening;
     same.compression.decel_steps = default.compression.decel_steps;
+    same.compression.accel_steps = default.compression.accel_steps;
     same.compression.stop_tolerance = default.compression.stop_tolerance;
     same.compression.loading = default.compression.loading;
+    // and the die: the default fills a 7 mm die from a 9 mm feed frame, the base scene a
+    // 16 mm die (the same wall while filling).
+    same.die = default.die.clone();
     same.numerics.dt_s = default.numerics.dt_s;
     same.numerics.ejection_dt_s = default.numerics.ejection_dt_s;
     same.phases.unloading_speed_mm_per_s = default.phases.unloading_speed_mm_per_s;

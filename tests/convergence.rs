@@ -16,23 +16,28 @@
 //! about four minutes for the four checks.
 //!
 //! Measured means at D 0.8 / 0.9 on the default scene's settings (the MCC curve by
-//! exponential hardening, 5e-5 s and 40 mm/s, 32 kHz contacts, overlap bound 5e-2, the return
-//! mapping's relief 0.5, the Heckel step 0.2, deceleration 120 and 20-step holds, the
-//! approach's last travel 3e-4 of the height), sixteen fills, 153.2 / 353.5 MPa: travel
-//! halved +2.5% / +0.8%, time step halved -0.7% / +1.9%, stiffness doubled with dt / sqrt 2
-//! +0.5% / +2.0%, stiffness doubled at the same dt -0.4% / +4.7% (inside the bound by less than
-//! its standard error).
+//! exponential hardening, 5e-5 s and a true strain rate of 20 /s, 32 kHz contacts, overlap
+//! bound 5e-2, the return mapping's relief 0.5, the Heckel step 0.2, a start over 30 steps,
+//! deceleration 90 and 20-step holds, the approach's last travel 3e-4 of the height), sixteen
+//! fills, 148.7 / 349.9 MPa: travel halved +4.8% / +1.1% (inside the bound by less than its
+//! standard error; on seeds 17-32 +3.7% / +2.1%), time step halved -1.6% / +1.8%, stiffness
+//! doubled with dt / sqrt 2 -3.1% / -4.3%, stiffness doubled at the same dt -0.3% / -0.8%.
 //!
-//! What made the MCC curve converge (each sixteen fills, scratch runs of these functions):
-//! at 1e-4 s (`2 pi f dt / substeps` = 5) the time-step check read -2.5% / +7.2% and
-//! +0.4% / +9.8% on four fills: the stiffer spring response of a better-resolved substep
+//! What the neighbouring settings read (each sixteen fills): deceleration 120 passed the
+//! travel check (+0.7%) but not the stiffness at the same dt (+7.5% at D 0.9; +5.9% on seeds
+//! 17-32); deceleration 60 not the time step's (-6.2% at D 0.8: halving dt halves each stop's
+//! duration); the fill settled at 4e-4 s not the travel's (+5.0% / +5.9%). Session 8's
+//! constant 40 mm/s with start and deceleration 120 read +2.5% / +0.8% (travel), -0.7% /
+//! +1.9% (dt), +0.5% / +2.0% and -0.4% / +4.7% (stiffness): these checks resolve about 3% on
+//! a difference, and the default sits inside all four.
+//!
+//! What made the MCC curve converge in session 8 (each sixteen fills, scratch runs of these
+//! functions): at 1e-4 s (`2 pi f dt / substeps` = 5) the time-step check read -2.5% / +7.2%
+//! and +0.4% / +9.8% on four fills: the stiffer spring response of a better-resolved substep
 //! matters near lock-up, where the MCC curve's D 0.9 lies; from 5e-5 to 2.5e-5 s it moves
-//! by +1.9%, and 5e-5 s at twice the speed keeps the travel per step, so the stroke costs
-//! the same steps. The deceleration over 120 steps instead of 60: the travel check at 60
-//! read +5.5% / -0.5% (145.5 -> 153.5 MPa at D 0.8), at 120 and a quarter of the travel the
-//! curve sits at 153.4 / 327.9 (1e-4 s), within 2.6% of 120's; the approach's last travel 3e-4
-//! instead of 3e-5 changes it by less than the fills' scatter (deceleration 120: 157.3 and
-//! 156.1 MPa at D 0.8) for 27% fewer steps.
+//! by +1.9%. The deceleration over 120 steps instead of 60 (at a constant speed): the travel
+//! check at 60 read +5.5% / -0.5%. The approach's last travel 3e-4 instead of 3e-5 changes
+//! it by less than the fills' scatter for 27% fewer steps.
 //!
 //! The base-hardening scene (`assets/punch_press_base.ron`, session 7's default: 1e-4 s,
 //! deceleration 60), sixteen fills: 136.3 / 226.6 MPa, travel halved +3.5% / +1.5%, stiffness
