@@ -370,12 +370,7 @@ fn a_scene_that_does_not_fit_reports_the_fields_own_value_and_the_limit() {
     assert!(field.starts_with("die.height_mm"), "{field}");
     assert_eq!(value, 7.0, "{field} = {value}: the die is 7 mm high");
     // The column's limit for the frame is what the die leaves to it.
-    let needed: f64 = allowed
-        .trim_start_matches('[')
-        .split(',')
-        .next()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("allowed {allowed}"));
+    let (needed, _) = common::range_ends(&allowed);
     assert!(needed > 9.0, "{allowed}");
     // The settled bed: a frame tall enough for the column, a die too low for the bed.
     let mut c = base();

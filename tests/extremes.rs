@@ -827,12 +827,7 @@ fn fast_ejection_is_refused_or_pushes_the_tablet_out() {
         panic!("{e:?}")
     };
     assert!(field.starts_with("phases.ejection_speed_mm_per_s"), "{e}");
-    let largest: f64 = allowed
-        .trim_start_matches("(0, ")
-        .split(']')
-        .next()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("no speed in `{allowed}`"));
+    let (_, largest) = common::range_ends(allowed);
     // The largest accepted speed pushes the tablet out: through the die and a tablet
     // height, with ten times the steps that needs.
     c.phases.ejection_speed_mm_per_s = largest;

@@ -75,3 +75,27 @@ pub fn assert_out_of_range_error(
         other => panic!("{field} = {value}: expected OutOfRange, got {other:?}"),
     }
 }
+
+/// The two ends of an `allowed` range as the errors write it (`[a, b]`, `(a, b)`, `[a, inf)`,
+/// ... followed by words), `inf` as infinity. Panics on anything else: a test reading a
+/// limit it cannot parse should say so.
+pub fn range_ends(allowed: &str) -> (f64, f64) {
+    let parse = |v: &str| -> f64 {
+        let v = v.trim();
+        if v == "inf" {
+            f64::INFINITY
+        } else {
+            v.parse()
+                .unwrap_or_else(|_| panic!("no number `{v}` in `{allowed}`"))
+        }
+    };
+    let inner = allowed
+        .trim_start_matches(['[', '('])
+        .split([']', ')'])
+        .next()
+        .unwrap_or_else(|| panic!("no range in `{allowed}`"));
+    let (lo, hi) = inner
+        .split_once(',')
+        .unwrap_or_else(|| panic!("no range in `{allowed}`"));
+    (parse(lo), parse(hi))
+}
