@@ -304,11 +304,11 @@ pub struct CompressionConfig {
     /// scene takes 90: on the convergence test's scene (sixteen fills, the MCC curve, the
     /// strain-rate loading) 60 passed the travel check but not the time step's (halving dt at
     /// the same travel per step, which halves each stop's duration, moved P at D 0.8 by
-    /// -6.2%: the bed relaxes on the way in, over time), 90 moved by -2.6% there. At session
+    /// -6.2%: the bed relaxes on the way in, over time), 90 by -1.6% (the test). At session
     /// 8's constant speed, 60 left the held curve 5.5% low at D 0.8 against half the travel
     /// per step. Defaults to 50.
     pub decel_steps: usize,
-    /// Steps over which a displacement-driven punch accelerates from a hold to its speed
+    /// Steps over which a kinematic punch accelerates from a hold to its speed
     /// (its travel grows by `v / accel_steps` a step); `None`, the default, takes
     /// `decel_steps`. The default scene takes 30: on the convergence test's scene (sixteen
     /// fills) it moved the pressure at D 0.8 / 0.9 by +0.1% / -1.7% from 120's (inside the
