@@ -1,6 +1,7 @@
 //! The punch press on a small scene (300 granules): densification, force balance, hardening,
 //! elastic recovery, conservation through every phase, and the example end to end.
 #![cfg(feature = "report")]
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 
 use rapier_powder::Hardening;
 use rapier_powder::press::{
