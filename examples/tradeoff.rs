@@ -39,7 +39,7 @@
 //! | `travel_x2`, `travel_half` | speed x 2 / x 0.5, deceleration and hold steps / 2 / x 2 |
 //! | `relief_1` | `coupling.relief_factor` 1 (the return mapping's relief of a granule and its neighbours shrinking alike, the default before 0.5) |
 //! | `heckel_step_off` | `compression.increment_heckel` 0: a stop every `increment_strain` of the height, however loose the bed |
-//! | `dt_half` | `numerics.dt_s` / 2, deceleration, hold and dwell steps x 2, same speed (so the travel per step halves too) |
+//! | `dt_half` | `numerics.dt_s` / 2, start, deceleration, hold and dwell steps x 2, same speed (so the travel per step halves too) |
 //! | `substeps_2`, `substeps_8` | `numerics.substeps` 2 / 8 |
 //! | `stiffness_x2`, `stiffness_half` | `numerics.contact_frequency_hz` x / / sqrt 2 (contact stiffness x 2 / / 2) at the `default` run's force scale |
 //! | `granules_150`, `granules_600` | fewer / more granules of the same sizes in the same die (the die raised if the loose column needs it; a count the die refuses is replaced by the nearest one it accepts, and the row named after it) |
@@ -329,14 +329,17 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
         Variant::new(
             "dt_half",
             format!(
-                "dt {:e} s, decel {}, hold {}, dwell {} steps (travel per step / 2)",
+                "dt {:e} s, start {}, decel {}, hold {}, dwell {} steps (travel per step / 2)",
                 0.5 * base.numerics.dt_s,
+                2 * base.compression.accel_steps.unwrap_or(decel),
                 2 * decel,
                 2 * hold,
                 2 * base.phases.dwell_steps
             ),
             |c| {
                 c.numerics.dt_s *= 0.5;
+                // Every start, stop and hold lasts as long in time as the default's.
+                c.compression.accel_steps = c.compression.accel_steps.map(|a| 2 * a);
                 c.compression.decel_steps *= 2;
                 c.compression.hold_steps *= 2;
                 c.phases.dwell_steps *= 2;
