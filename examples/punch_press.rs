@@ -354,6 +354,9 @@ fn print_summary(s: &Summary, out: &Path) {
     if let Some(r) = o.elastic_recovery_percent {
         println!("  in-die elastic recovery      {r:.1} %");
     }
+    if let Some(f) = o.residual_radial_wall_force_n {
+        println!("  residual radial wall force   {f:.2} N");
+    }
     if let Some(f) = o.ejection_force_n {
         println!("  ejection force               {f:.1} N");
     }

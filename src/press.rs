@@ -21,7 +21,7 @@
 //! | compression | stop-and-go: the upper punch (at a speed, or at a strain rate: speed = rate x height) advances by `increment_strain` of the height (or `increment_heckel` along `ln(1 / (1 - D))` where that is more), accelerating over `accel_steps`, decelerates to rest over `decel_steps`, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density (the last increment is shortened to end on it: see [`TARGET_PRESSURE_AIM`]) |
 //! | dwell | upper punch held | `dwell_steps` |
 //! | unloading | upper punch retracts | it has left the compact |
-//! | ejection | lower punch pushes the tablet up and out, at `ejection_dt_s` when set | the tablet's bottom is above the die |
+//! | ejection | lower punch starts from rest over `ejection_accel_steps` and pushes the tablet up and out, at `ejection_dt_s` when set, the granules damped by `ejection_damping_per_s` (none by default: Rapier's damping would drag the moving tablet) | the tablet's bottom is above the die |
 //!
 //! # Units and scaling
 //!
@@ -42,9 +42,20 @@
 //! | radial die-wall force | `sum_staves F . e_r` |
 //! | radial die-wall pressure | radial force / (perimeter of the bore x compact height) |
 //! | wall friction load | `sum_staves F_y` |
+//! | residual radial die-wall force | the radial force at the end of unloading |
+//! | ejection force | the largest upward wall friction load, `-sum_staves F_y`, while the tablet is pushed out |
 //!
 //! The stress ratio `sigma_radial / sigma_axial` is reported for comparison with the 0.3-0.5
 //! measured for MCC.
+//!
+//! A real tablet keeps a residual radial stress in the die after unloading (its elastic
+//! recovery, constrained by the wall), and its ejection force is the wall's friction on it.
+//! This model's compact keeps none: its granules have no cohesion and Rapier's friction no
+//! tangential spring, so the compact relaxes onto the retracting punch (7e-6 N on the wall
+//! after 1 kN under load, `tests/press.rs`). What the ejection then measures is the wall's
+//! friction on the tablet's acceleration over `ejection_accel_steps`, an inertial load that
+//! vanishes as the ramp lengthens: read the ejection force as this model's lack of residual
+//! stress, not as a prediction of a press's.
 
 use std::f64::consts::PI;
 
@@ -214,6 +225,16 @@ pub struct NumericsConfig {
     /// punch drove through them (overlaps past the radius). The default scene takes
     /// `Some(1e-4)` with 200 mm/s: the stable ejection in half the steps of `dt_s` 5e-5.
     pub ejection_dt_s: Option<f64>,
+    /// The granules' viscous damping while the lower punch pushes the tablet out, 1/s.
+    /// Defaults to 0.
+    ///
+    /// Rapier's damping acts on a body's absolute velocity, so during the ejection it drags
+    /// the whole moving tablet with `M c v`, a body force the punch must overcome: at
+    /// `granule_damping_per_s` 2000 and 200 mm/s it pressed the default scene's tablet onto
+    /// the lower punch with 1.8 kN (at the stiffness scale), whose radial share then read as
+    /// 100 N of wall friction, all of it drag. Undamped, the wall's friction load is what
+    /// the tablet's own stress gives it.
+    pub ejection_damping_per_s: f64,
 }
 
 impl Default for NumericsConfig {
@@ -228,6 +249,7 @@ impl Default for NumericsConfig {
             granule_damping_per_s: 2000.0,
             unloading_damping_per_s: 20_000.0,
             ejection_dt_s: None,
+            ejection_damping_per_s: 0.0,
         }
     }
 }
@@ -384,6 +406,16 @@ pub struct PhasesConfig {
     pub ejection: bool,
     /// Lower punch speed during ejection, mm/s. Defaults to 100.
     pub ejection_speed_mm_per_s: f64,
+    /// Steps over which the lower punch's speed ramps from rest to
+    /// `ejection_speed_mm_per_s` (its travel grows by `v / ejection_accel_steps` a step); 0
+    /// starts it at full speed. Defaults to 60.
+    ///
+    /// A kinematic punch started at full speed drives its travel of one step into the
+    /// tablet's bottom layer at once: on the default scene that jolt was the whole 473 N
+    /// "ejection force" of session 9 (one step; the tablet then slid out against the drag of
+    /// `granule_damping_per_s`, see `numerics.ejection_damping_per_s`). Over a ramp the wall
+    /// resists the tablet's acceleration only, a load that halves when the ramp doubles.
+    pub ejection_accel_steps: usize,
 }
 
 impl Default for PhasesConfig {
@@ -396,6 +428,7 @@ impl Default for PhasesConfig {
             unloading_speed_mm_per_s: 30.0,
             ejection: true,
             ejection_speed_mm_per_s: 100.0,
+            ejection_accel_steps: 60,
         }
     }
 }
@@ -564,6 +597,10 @@ impl PressConfig {
                 "numerics.unloading_damping_per_s",
                 self.numerics.unloading_damping_per_s,
             ),
+            (
+                "numerics.ejection_damping_per_s",
+                self.numerics.ejection_damping_per_s,
+            ),
         ] {
             if !(g.is_finite() && (0.0..=1e7).contains(&g)) {
                 return Err(out_of_range(field, g, "[0, 1e7] 1/s"));
@@ -678,13 +715,14 @@ impl PressConfig {
         }
         // The lower punch pushing the tablet out must not pass through a granule in a step.
         let r_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
-        let max_ejection = 1e3 * 0.1 * r_min / self.numerics.dt_s;
+        let ejection_dt = self.numerics.ejection_dt_s.unwrap_or(self.numerics.dt_s);
+        let max_ejection = 1e3 * 0.1 * r_min / ejection_dt;
         if self.phases.ejection && self.phases.ejection_speed_mm_per_s > max_ejection {
             return Err(out_of_range(
                 "phases.ejection_speed_mm_per_s (the lower punch may travel a tenth of the \
                  smallest granule radius per step)",
                 self.phases.ejection_speed_mm_per_s,
-                format!("(0, {max_ejection:.1}] mm/s at this dt and granule size"),
+                format!("(0, {max_ejection:.1}] mm/s at the ejection's dt and this granule size"),
             ));
         }
         let ball_volume: f64 = radii.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
@@ -1043,8 +1081,16 @@ pub struct PressOutcome {
     /// regrows more slowly than the punch retracts, so the punch loses it early).
     pub elastic_recovery_percent: Option<f64>,
     /// Largest ejection force, N: the die wall's friction load while the tablet is pushed out
-    /// (the punch force minus the contacts' dashpot and the tablet's inertia).
+    /// (the punch force minus the contacts' dashpot and the tablet's inertia). It is the
+    /// wall's friction on what stress the tablet keeps against it
+    /// (`residual_radial_wall_force_n`) and on what the punch's acceleration and the
+    /// ejection's damping add (`phases.ejection_accel_steps`,
+    /// `numerics.ejection_damping_per_s`).
     pub ejection_force_n: Option<f64>,
+    /// Radial force the unloaded tablet still exerts on the die wall, N (the end of
+    /// unloading, when the upper punch has left it): the stress the wall's friction can act
+    /// on during the ejection.
+    pub residual_radial_wall_force_n: Option<f64>,
     /// Radial-to-axial die-wall stress ratio at the largest pressure.
     pub stress_ratio_at_max: f64,
     /// Largest overlap relative to radius during compression and dwell.
@@ -1606,6 +1652,7 @@ impl Press {
         // ---- unloading ----
         let mut unloaded_height = None;
         let mut unloaded_robust = None;
+        let mut residual_radial = None;
         if self.config.phases.unloading {
             if matches!(c.loading, Loading::Force { .. }) {
                 self.make_upper_kinematic();
@@ -1629,6 +1676,7 @@ impl Press {
             }
             let row = self.measure(Phase::Unloading, true);
             unloaded_height = Some(row.compact_height_mm);
+            residual_radial = Some(row.radial_wall_force_n);
             unloaded_robust = Some(self.robust_height());
             self.rows.push(row);
             self.damp_granules(self.config.numerics.granule_damping_per_s);
@@ -1645,7 +1693,9 @@ impl Press {
             self.upper_y = 1.5e-3 * self.config.die.height_mm;
             let dt = self.config.numerics.ejection_dt_s.unwrap_or(dt);
             self.world.integration_parameters.dt = dt as Real;
+            self.damp_granules(self.config.numerics.ejection_damping_per_s);
             let v = 1e-3 * self.config.phases.ejection_speed_mm_per_s * dt;
+            let ramp = self.config.phases.ejection_accel_steps.max(1) as f64;
             let top = 1e-3 * self.config.die.height_mm;
             let mut max_force = 0.0f64;
             let mut guard = 0usize;
@@ -1663,7 +1713,7 @@ impl Press {
                     break;
                 }
                 guard += 1;
-                self.lower_y += v;
+                self.lower_y += v * (guard as f64 / ramp).min(1.0);
                 self.advance()?;
                 let row = self.measure(Phase::Ejection, false);
                 // The ejection force is what the die wall resists with (its friction load,
@@ -1696,6 +1746,7 @@ impl Press {
             elastic_recovery_percent: unloaded_robust
                 .map(|h| 100.0 * (h - loaded_robust) / loaded_robust),
             ejection_force_n: ejection_force,
+            residual_radial_wall_force_n: residual_radial,
             stress_ratio_at_max: if axial > 0.0 {
                 max_row.radial_wall_pressure_mpa / axial
             } else {

@@ -253,9 +253,9 @@ mod support {
         let value = serde_json::to_value(o).unwrap();
         for (k, v) in value.as_object().unwrap() {
             let optional_and_off = match k.as_str() {
-                "unloaded_compact_height_mm" | "elastic_recovery_percent" => {
-                    !config.phases.unloading
-                }
+                "unloaded_compact_height_mm"
+                | "elastic_recovery_percent"
+                | "residual_radial_wall_force_n" => !config.phases.unloading,
                 "ejection_force_n" => !config.phases.ejection,
                 _ => false,
             };

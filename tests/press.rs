@@ -571,3 +571,59 @@ fn scenes_that_cannot_make_a_compact_are_refused() {
     let e = c.validate().unwrap_err().to_string();
     assert!(e.contains("die.feed_frame_mm"), "{e}");
 }
+
+/// The ejection force is the wall's friction on the stress the tablet keeps against it, and
+/// this model keeps none once unloaded (granules without cohesion, Rapier's friction without
+/// a tangential spring: the compact relaxes on the retracting punch). Undamped, the wall then
+/// resists only the tablet's acceleration over the start ramp, an inertial load that halves
+/// when the ramp doubles; Rapier's damping, which acts on the absolute velocity, would add a
+/// drag on the moving tablet that the punch reads as friction.
+#[test]
+fn the_ejection_force_is_the_start_inertia_of_a_tablet_without_residual_wall_stress() {
+    let eject = |accel_steps: usize, damping_per_s: f64| {
+        let mut c = small();
+        c.phases.ejection = true;
+        c.phases.ejection_accel_steps = accel_steps;
+        c.numerics.ejection_damping_per_s = damping_per_s;
+        let (outcome, rows, _) = run(c);
+        // Every granule leaves the die, and only by the ejection.
+        assert!(
+            rows.iter()
+                .filter(|r| r.phase != Phase::Ejection)
+                .all(|r| r.granules_in_die == 300)
+        );
+        assert_eq!(rows.last().expect("rows").granules_in_die, 0);
+        let max_radial_n = rows
+            .iter()
+            .filter(|r| r.phase == Phase::Compression)
+            .map(|r| r.radial_wall_force_n)
+            .fold(0.0, f64::max);
+        (outcome, max_radial_n)
+    };
+    let (short, max_radial_n) = eject(30, 0.0);
+    let (long, _) = eject(60, 0.0);
+    let (damped, _) = eject(60, 2000.0);
+    let force = |o: &PressOutcome| o.ejection_force_n.expect("ejection ran");
+    // The stress left on the wall after unloading: none to speak of (7e-6 N against 1 kN
+    // under load when written).
+    let residual = short.residual_radial_wall_force_n.expect("unloading ran");
+    assert!(
+        residual.abs() < 1e-4 * max_radial_n,
+        "residual radial force {residual} N against {max_radial_n} N under load"
+    );
+    // Inertia: twice the ramp, half the acceleration and half the load (7.98 against 4.16 N).
+    let ratio = force(&short) / force(&long);
+    assert!(
+        (1.6..2.4).contains(&ratio),
+        "ejection force over 30 / 60 steps: {} / {} N",
+        force(&short),
+        force(&long)
+    );
+    // The damping's drag dwarfs it (35.8 N).
+    assert!(
+        force(&damped) > 3.0 * force(&long),
+        "damped {} N, undamped {} N",
+        force(&damped),
+        force(&long)
+    );
+}
