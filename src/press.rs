@@ -219,11 +219,12 @@ pub struct NumericsConfig {
     /// stops within a fraction of its radius. Defaults to 20000.
     pub unloading_damping_per_s: f64,
     /// Time step of the ejection, s; `None`, the default, is `dt_s`. The ejection is not part
-    /// of the converged curve, and the tablet jams at some speeds: on the default scene at
-    /// 200 mm/s and 1e-4 s (20 um a step) the wall resists about 500 N, while at 250 mm/s and at
-    /// 400 mm/s with 5e-5 s the bottom granules wedged against the wall and the kinematic
-    /// punch drove through them (overlaps past the radius). The default scene takes
-    /// `Some(1e-4)` with 200 mm/s: the stable ejection in half the steps of `dt_s` 5e-5.
+    /// of the converged curve, and the lower punch may travel a tenth of the smallest granule
+    /// radius a step (checked at this dt). The default scene takes `Some(1e-4)` with 200 mm/s:
+    /// 20 um a step, the ejection in half the steps of `dt_s` 5e-5. (Session 8, before the
+    /// start ramp `phases.ejection_accel_steps`: at 250 mm/s, and at 400 mm/s with 5e-5 s,
+    /// the punch started at full speed wedged the bottom granules against the wall and drove
+    /// through them.)
     pub ejection_dt_s: Option<f64>,
     /// The granules' viscous damping while the lower punch pushes the tablet out, 1/s.
     /// Defaults to 0.
@@ -1777,10 +1778,10 @@ impl Press {
     /// The upper punch's next stop, `stop` shortened so that the stroke ends on its target
     /// rather than up to an increment past it: never below the height at which the compact
     /// reaches `target_relative_density` (geometric, exact), and never past the density at
-    /// which the line `ln P` against `D` through the two latest held points reaches
+    /// which a line `ln P` against `D` from the latest held point reaches
     /// [`TARGET_PRESSURE_AIM`] past `target_pressure_mpa` (the form the held curve follows,
-    /// the one the convergence test fits; a secant step, so an undershoot is corrected by the
-    /// next increment).
+    /// the one the convergence test fits), the steeper of the secants to the two held points
+    /// before it (a secant step, so an undershoot is corrected by the next increment).
     /// Also returns whether the stop is the density target's, so the stroke ends there (the
     /// density read back from the bodies' positions can differ from the target in the last
     /// bits).
@@ -1792,12 +1793,22 @@ impl Press {
             .iter()
             .rev()
             .filter(|r| r.phase == Phase::Compression && r.converged);
-        if let (Some(b), Some(a)) = (held.next(), held.next()) {
-            let (p_a, p_b) = (a.punch_pressure_mpa, b.punch_pressure_mpa);
-            let (d_a, d_b) = (a.relative_density, b.relative_density);
+        if let Some(b) = held.next() {
+            let (p_b, d_b) = (b.punch_pressure_mpa, b.relative_density);
+            // The steeper of the secants from the two held points before the latest: a small
+            // bed's single points scatter, and a flat secant through two of them (219 MPa
+            // 0.018 in D past 214) aimed the study's reference a whole increment on, to 351
+            // MPa against a 250 MPa target. A steep one at worst lands short, which the next
+            // increment corrects.
+            let slope = held
+                .take(2)
+                .filter(|a| a.punch_pressure_mpa > 0.0 && p_b > a.punch_pressure_mpa)
+                .filter(|a| d_b > a.relative_density)
+                .map(|a| (p_b / a.punch_pressure_mpa).ln() / (d_b - a.relative_density))
+                .fold(None, |m: Option<f64>, k| Some(m.map_or(k, |m| m.max(k))));
             let aim = (1.0 + TARGET_PRESSURE_AIM) * c.target_pressure_mpa;
-            if p_a > 0.0 && p_b > p_a && d_b > d_a && p_b < c.target_pressure_mpa {
-                let d = d_b + (aim / p_b).ln() * (d_b - d_a) / (p_b / p_a).ln();
+            if let Some(slope) = slope.filter(|_| p_b < c.target_pressure_mpa) {
+                let d = d_b + (aim / p_b).ln() / slope;
                 if d.is_finite() && d > d_b {
                     stop = stop.max(self.punch_at_density(d));
                 }

@@ -815,6 +815,30 @@ fn very_fast_punch() {
 }
 
 #[test]
+fn the_ejection_speed_limit_is_read_at_the_ejections_own_step() {
+    // A tenth of the smallest radius a step at the step the ejection runs at: twice the
+    // step, half the speed.
+    let largest = |c: &PressConfig| {
+        let e = Press::new(c.clone()).err().expect("1e6 mm/s is refused");
+        let PowderError::OutOfRange { field, allowed, .. } = &e else {
+            panic!("{e:?}")
+        };
+        assert!(field.starts_with("phases.ejection_speed_mm_per_s"), "{e}");
+        common::range_ends(allowed).1
+    };
+    let mut c = small();
+    c.phases.ejection = true;
+    c.phases.ejection_speed_mm_per_s = 1e6;
+    let at_dt = largest(&c);
+    c.numerics.ejection_dt_s = Some(2.0 * c.numerics.dt_s);
+    let at_twice = largest(&c);
+    assert!(
+        (at_dt / at_twice - 2.0).abs() < 1e-2,
+        "{at_dt} mm/s at dt, {at_twice} mm/s at 2 dt"
+    );
+}
+
+#[test]
 fn fast_ejection_is_refused_or_pushes_the_tablet_out() {
     // 1000 mm/s is 0.1 mm per step, past a tenth of the smallest granule radius: the lower
     // punch would pass through the tablet. Refused before the run, naming the field and

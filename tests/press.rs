@@ -230,11 +230,13 @@ fn densifies_balances_and_recovers() {
     let loading = converged_loading(&rows);
     let last = loading.last().unwrap();
     // The stroke ends on its 60 MPa target, not up to an increment (8% of the height) past
-    // it: the last increment is aimed 2% past the target by a secant through the two held
-    // points before it (`ln P` against `D`), shortened when the secant says a full increment
+    // it: the last increment is aimed 2% past the target by a secant from the held point
+    // before it (`ln P` against `D`, the steeper of the secants to the two points before
+    // that), shortened when the secant says a full increment
     // would go further, so it lands within the scatter of single held points on 300 granules
-    // and the secant's error (the f32 build lands at 60.3 MPa after a 2.1% step from 59.0,
-    // the f64 build at 66.5 after a 6.7% step from 52.2; a fill on soft contacts,
+    // and the secant's error (the f32 build lands at 63.1 MPa after a 3.3% step from 56.3,
+    // session 9's two-point secant at 60.3 after a 2.1% step from 59.0, the f64 build then
+    // at 66.5 after a 6.7% step from 52.2; a fill on soft contacts,
     // `fill_contact_frequency_hz` 3000, landed at 61.9 after a full step from 49.1, the
     // secant having put the target just past it; with the scene's relief 0.5 and Heckel
     // step, 69.3 after a full step from 54.8).
@@ -248,14 +250,17 @@ fn densifies_balances_and_recovers() {
         p_before < 60.0 && (60.0..72.0).contains(&p_last),
         "{p_before} -> {p_last}"
     );
-    // The secant's density, from the held points the press saw before the last increment,
-    // against a full increment's (the height x 0.92, or the scene's Heckel step where that
-    // goes further).
-    let a = loading[loading.len() - 3];
+    // The secant's density, from the held points the press saw before the last increment
+    // (the steeper of the secants from the latest to the two before it), against a full
+    // increment's (the height x 0.92, or the scene's Heckel step where that goes further).
+    let slope = loading[loading.len().saturating_sub(4)..loading.len() - 2]
+        .iter()
+        .map(|a| {
+            (p_before / a.punch_pressure_mpa).ln() / (before.relative_density - a.relative_density)
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
     let aim = (1.0 + TARGET_PRESSURE_AIM) * 60.0;
-    let d_secant = before.relative_density
-        + (aim / p_before).ln() * (before.relative_density - a.relative_density)
-            / (p_before / a.punch_pressure_mpa).ln();
+    let d_secant = before.relative_density + (aim / p_before).ln() / slope;
     let heckel_step = small().compression.increment_heckel;
     let d_full = (before.relative_density / 0.92)
         .max(1.0 - (1.0 - before.relative_density) * (-heckel_step).exp());
