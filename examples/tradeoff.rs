@@ -5,6 +5,7 @@
 //! cargo run --release --example tradeoff
 //! cargo run --release --example tradeoff -- --quick --repeats 1
 //! cargo run --release --example tradeoff -- --only default,travel_half,dt_half --repeats 1
+//! cargo run --release --example tradeoff -- --fills 48 --out out/reference_fills
 //! ```
 //!
 //! # What it measures
@@ -29,6 +30,16 @@
 //! `coupling.resize_tolerance` 0 (every collider follows its radius at every step).
 //! `reference_half` halves its travel per step again; its combined error is how far the
 //! reference itself is from converged in travel per step (the issue asks for under 1%).
+//!
+//! One fill cannot say that: a 300-granule bed's held points scatter by 10-15% as force
+//! chains form and give way, and halving the step gives another sequence of them. `--fills
+//! N` runs only `reference` and `reference_half`, on N fills (seeds `granules.seed` onwards,
+//! two presses at a time, each on one thread), and writes `reference_fills.csv` (each
+//! fill's steps and pressures), `reference_fills_curves.csv` (every run's held points) and
+//! `reference_fills.md`: for the pressure interpolated at D 0.6, 0.7 and 0.8 and read off a
+//! `ln P - D` line through the held points with 0.6 <= D <= 0.95 at 0.7 and 0.8, the change
+//! of the mean over the fills with its standard error (from the fills' paired differences)
+//! and the paired differences' spread. About 23 s a fill on two cores (48 in 18 minutes).
 //!
 //! # Variants
 //!
@@ -90,7 +101,7 @@ use std::time::Instant;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use rapier_powder::press::{Loading, Phase, Press, PressConfig, PressOutcome, PressRow};
-use rapier_powder::report::fits::{HeckelFit, heckel_fit_auto};
+use rapier_powder::report::fits::{HeckelFit, heckel_fit_auto, pressure_at_density};
 use rapier_powder::report::{LinePlot, Mark, write_csv};
 use serde::Serialize;
 
@@ -116,6 +127,11 @@ struct Args {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Instead of the study: the reference's own convergence over this many fills (seeds
+    /// `granules.seed` onwards), `reference` against `reference_half` on each, two presses at
+    /// a time; writes `reference_fills.csv` and `reference_fills.md`.
+    #[arg(long)]
+    fills: Option<usize>,
 }
 
 /// Relative densities at which the punch pressures are compared.
@@ -450,6 +466,9 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         return Err("--repeats must be at least 1".into());
     }
     let base = scene(args)?;
+    if let Some(fills) = args.fills {
+        return reference_over_fills(args, &base, fills);
+    }
     let mut notes = Vec::new();
     let mut list = variants(&base);
     if let Some(only) = &args.only {
@@ -964,6 +983,261 @@ fn data_notes(measured: &[Measured], rows: &[TableRow], target_mpa: f64) -> Vec<
         ));
     }
     notes
+}
+
+/// A `--fills` measure: its name, the fit's density range (`None`: interpolated between two
+/// held points) and the density.
+type FillMeasure = (&'static str, Option<(f64, f64)>, f64);
+/// What `--fills` compares: the pressure interpolated between two held points at each of
+/// [`DENSITIES`], and read off one `ln P - D` line through the held points with
+/// `FILL_FIT_RANGE.0 <= D <= FILL_FIT_RANGE.1` ([`pressure_at_density`], as
+/// `tests/convergence.rs` reads its curve) at 0.7 and 0.8.
+const FILL_MEASURES: [FillMeasure; 5] = [
+    ("p_at_d0.6", None, 0.6),
+    ("p_at_d0.7", None, 0.7),
+    ("p_at_d0.8", None, 0.8),
+    ("p_fit_at_d0.7", Some(FILL_FIT_RANGE), 0.7),
+    ("p_fit_at_d0.8", Some(FILL_FIT_RANGE), 0.8),
+];
+/// The held points the `--fills` line goes through: above the loose bed's rearrangement, up
+/// to the stroke's end (D 0.84-0.91 on the study scene).
+const FILL_FIT_RANGE: (f64, f64) = (0.6, 0.95);
+
+fn fill_measures(curve: &[(f64, f64)]) -> [Option<f64>; 5] {
+    let pd: Vec<(f64, f64)> = curve.iter().map(|&(d, p)| (p, d)).collect();
+    FILL_MEASURES.map(|(_, fit, d)| match fit {
+        None => interpolate(curve, d),
+        Some(range) => pressure_at_density(&pd, d, range),
+    })
+}
+
+/// One fill's reference and halved-reference pressures ([`FILL_MEASURES`], MPa; blank where
+/// a curve does not reach the density).
+#[derive(Serialize)]
+struct FillRow {
+    seed: u64,
+    reference_steps: usize,
+    reference_half_steps: usize,
+    #[serde(rename = "ref_p_at_d0.6_mpa")]
+    ref_p06: Option<f64>,
+    #[serde(rename = "ref_p_at_d0.7_mpa")]
+    ref_p07: Option<f64>,
+    #[serde(rename = "ref_p_at_d0.8_mpa")]
+    ref_p08: Option<f64>,
+    #[serde(rename = "ref_p_fit_at_d0.7_mpa")]
+    ref_fit07: Option<f64>,
+    #[serde(rename = "ref_p_fit_at_d0.8_mpa")]
+    ref_fit08: Option<f64>,
+    #[serde(rename = "half_p_at_d0.6_mpa")]
+    half_p06: Option<f64>,
+    #[serde(rename = "half_p_at_d0.7_mpa")]
+    half_p07: Option<f64>,
+    #[serde(rename = "half_p_at_d0.8_mpa")]
+    half_p08: Option<f64>,
+    #[serde(rename = "half_p_fit_at_d0.7_mpa")]
+    half_fit07: Option<f64>,
+    #[serde(rename = "half_p_fit_at_d0.8_mpa")]
+    half_fit08: Option<f64>,
+}
+
+/// A held point of one fill's run.
+#[derive(Serialize)]
+struct FillCurvePoint {
+    seed: u64,
+    variant: &'static str,
+    relative_density: f64,
+    punch_pressure_mpa: f64,
+}
+
+/// `--fills N`: `reference` and `reference_half` on N fills, the change of the mean pressure
+/// at each density with its standard error. A single fill's trajectory is chaotic (halving
+/// the step gives another sequence of force-chain collapses), so the reference's
+/// convergence in travel per step is a statement about the mean over fills.
+fn reference_over_fills(
+    args: &Args,
+    base: &PressConfig,
+    fills: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
+    if fills < 2 {
+        return Err(format!(
+            "--fills must be at least 2 (a standard error needs two), got {fills}"
+        )
+        .into());
+    }
+    let list = variants(base);
+    let pick = |key: &str| {
+        list.iter()
+            .find(|v| v.key == key)
+            .expect("a listed variant")
+    };
+    let (reference, half) = (pick("reference"), pick("reference_half"));
+    let seeds: Vec<u64> = (0..fills as u64).map(|k| base.granules.seed + k).collect();
+    let config = |v: &Variant, seed: u64| -> Result<PressConfig, String> {
+        let mut c = base.clone();
+        c.granules.seed = seed;
+        (v.apply)(&mut c);
+        c.validate()
+            .map(|()| c)
+            .map_err(|e| format!("{} seed {seed}: {e}", v.key))
+    };
+    // Every run's scene is checked before anything runs.
+    let mut jobs = Vec::new();
+    for &seed in &seeds {
+        jobs.push((seed, config(reference, seed)?, config(half, seed)?));
+    }
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(2 * fills as u64)
+    };
+    /// Steps, the [`FILL_MEASURES`] and the held curve `(D, P)` of one run.
+    type Run = Result<(usize, [Option<f64>; 5], Vec<(f64, f64)>), String>;
+    bar.set_style(ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:30}] {pos}/{len} runs  {msg}",
+    )?);
+    let press_at = |c: &PressConfig| -> Run {
+        let mut press = Press::new(c.clone()).map_err(|e| e.to_string())?;
+        press.run(|_, _| {}).map_err(|e| e.to_string())?;
+        let curve = converged(press.rows());
+        Ok((press.steps(), fill_measures(&curve), curve))
+    };
+    // Two presses at a time (one per core of the development machine), each whole run on
+    // one thread, so a fill's figures do not depend on the thread count; the workers take
+    // the runs in turn, halved references (the longer) and references alternating.
+    let tasks: Vec<&PressConfig> = jobs.iter().flat_map(|(_, r, h)| [h, r]).collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots: Vec<std::sync::Mutex<Option<Run>>> =
+        tasks.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|s| {
+        for _ in 0..2 {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(c) = tasks.get(i) else { break };
+                    let r = press_at(c);
+                    let failed = r.is_err();
+                    *slots[i].lock().expect("a result slot") = Some(r);
+                    bar.inc(1);
+                    if failed {
+                        // The other worker stops at its next run.
+                        next.store(tasks.len(), std::sync::atomic::Ordering::Relaxed);
+                    }
+                }
+            });
+        }
+    });
+    let mut results = Vec::with_capacity(tasks.len());
+    for slot in slots {
+        match slot.into_inner().expect("a result slot") {
+            Some(r) => results.push(r?),
+            None => return Err("a run did not finish".into()),
+        }
+    }
+    bar.finish_and_clear();
+    let rows: Vec<FillRow> = jobs
+        .iter()
+        .zip(results.chunks(2))
+        .map(|((seed, _, _), r)| {
+            let (hs, hp) = (r[0].0, r[0].1);
+            let (rs, rp) = (r[1].0, r[1].1);
+            FillRow {
+                seed: *seed,
+                reference_steps: rs,
+                reference_half_steps: hs,
+                ref_p06: rp[0],
+                ref_p07: rp[1],
+                ref_p08: rp[2],
+                ref_fit07: rp[3],
+                ref_fit08: rp[4],
+                half_p06: hp[0],
+                half_p07: hp[1],
+                half_p08: hp[2],
+                half_fit07: hp[3],
+                half_fit08: hp[4],
+            }
+        })
+        .collect();
+    let mut md = format!(
+        "# The reference over {fills} fills (seeds {}-{})\n\n`reference`: {}. \
+         `reference_half`: {}.\n\n| measure | fills | mean P, reference (MPa) | mean P, halved \
+         (MPa) | change of the mean | standard error | paired change, mean | fill to fill, paired \
+         (sd) |\n|---|---|---|---|---|---|---|---|\n",
+        seeds[0],
+        seeds[seeds.len() - 1],
+        reference.change,
+        half.change
+    );
+    for (k, (label, _, _)) in FILL_MEASURES.iter().enumerate() {
+        let v: Vec<(f64, f64)> = results
+            .chunks(2)
+            .filter_map(|r| r[1].1[k].zip(r[0].1[k]))
+            .collect();
+        if v.len() < 2 {
+            md.push_str(&format!("| {label} | {} | | | | | | |\n", v.len()));
+            continue;
+        }
+        let n = v.len() as f64;
+        let mean = |f: &dyn Fn(&(f64, f64)) -> f64| v.iter().map(f).sum::<f64>() / n;
+        let (mr, mh) = (mean(&|p| p.0), mean(&|p| p.1));
+        let change = 100.0 * (mh / mr - 1.0);
+        // The standard error of the change of the mean, from the paired differences (the two
+        // runs of a fill share their bed).
+        let diffs: Vec<f64> = v.iter().map(|p| p.1 - p.0).collect();
+        let mean_diff = diffs.iter().sum::<f64>() / n;
+        let var = diffs.iter().map(|x| (x - mean_diff).powi(2)).sum::<f64>() / (n - 1.0);
+        let se = 100.0 * (var / n).sqrt() / mr;
+        let sd = 100.0 * var.sqrt() / mr;
+        let paired = 100.0 * v.iter().map(|p| p.1 / p.0 - 1.0).sum::<f64>() / n;
+        md.push_str(&format!(
+            "| {label} | {} | {mr:.2} | {mh:.2} | {change:+.2}% | {se:.2}% | {paired:+.2}% | \
+             {sd:.1}% |\n",
+            v.len()
+        ));
+    }
+    md.push_str(
+        "\nThe change of the mean is `100 (mean P_half / mean P_ref - 1)`; its standard error \
+         comes from the fills' paired differences `P_half - P_ref`, whose standard deviation \
+         (over the mean reference pressure) is the last column; `paired change, mean` is the \
+         mean of the fills' own changes. `p_at` interpolates between two held points, `p_fit` \
+         reads one `ln P - D` line through the held points with 0.6 <= D <= 0.95.\n",
+    );
+    let scratch = scratch_dir(&args.out);
+    let _ = std::fs::remove_dir_all(&scratch);
+    std::fs::create_dir_all(&scratch)?;
+    let curves: Vec<FillCurvePoint> = jobs
+        .iter()
+        .zip(results.chunks(2))
+        .flat_map(|((seed, _, _), r)| {
+            [("reference_half", &r[0].2), ("reference", &r[1].2)]
+                .into_iter()
+                .flat_map(move |(variant, curve)| {
+                    curve.iter().map(move |&(d, p)| FillCurvePoint {
+                        seed: *seed,
+                        variant,
+                        relative_density: d,
+                        punch_pressure_mpa: p,
+                    })
+                })
+        })
+        .collect();
+    let written = write_csv(&scratch.join("reference_fills.csv"), &rows)
+        .and_then(|()| write_csv(&scratch.join("reference_fills_curves.csv"), &curves))
+        .map_err(|e| e.to_string())
+        .and_then(|()| {
+            std::fs::write(scratch.join("reference_fills.md"), &md).map_err(|e| e.to_string())
+        });
+    if let Err(e) = written {
+        let _ = std::fs::remove_dir_all(&scratch);
+        return Err(e.into());
+    }
+    let _ = std::fs::remove_dir_all(&args.out);
+    if let Some(parent) = args.out.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    std::fs::rename(&scratch, &args.out)?;
+    println!("{md}");
+    println!("results in {}", args.out.display());
+    Ok(())
 }
 
 fn scratch_dir(out: &Path) -> PathBuf {
