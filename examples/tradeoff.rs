@@ -563,11 +563,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             return Err(e);
         }
     };
-    let _ = std::fs::remove_dir_all(&args.out);
-    if let Some(parent) = args.out.parent() {
-        std::fs::create_dir_all(parent)?;
-    }
-    std::fs::rename(&scratch, &args.out)?;
+    publish(&scratch, &args.out)?;
     println!("{table}");
     println!("results in {}", args.out.display());
     Ok(())
@@ -1230,14 +1226,19 @@ fn reference_over_fills(
         let _ = std::fs::remove_dir_all(&scratch);
         return Err(e.into());
     }
-    let _ = std::fs::remove_dir_all(&args.out);
-    if let Some(parent) = args.out.parent() {
-        std::fs::create_dir_all(parent)?;
-    }
-    std::fs::rename(&scratch, &args.out)?;
+    publish(&scratch, &args.out)?;
     println!("{md}");
     println!("results in {}", args.out.display());
     Ok(())
+}
+
+/// Puts the finished scratch folder in `out`'s place (the earlier result goes only now).
+fn publish(scratch: &Path, out: &Path) -> std::io::Result<()> {
+    let _ = std::fs::remove_dir_all(out);
+    if let Some(parent) = out.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    std::fs::rename(scratch, out)
 }
 
 fn scratch_dir(out: &Path) -> PathBuf {
