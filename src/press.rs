@@ -80,6 +80,11 @@ const SETTLED_BALL_FRACTION: f64 = 0.45;
 /// [`PressConfig::auto_force_scale`]).
 const OVERLAP_BOUND: f64 = 5e-2;
 
+/// The longest start ramp of the ejection, steps ([`PhasesConfig::ejection_accel_steps`]):
+/// half the ejection's budget of 200,000 steps, so the lower punch reaches its speed with
+/// steps to spare.
+const MAX_EJECTION_ACCEL_STEPS: usize = 100_000;
+
 /// The largest `2 pi f dt / substeps` the press accepts for compression (see
 /// [`NumericsConfig::contact_frequency_hz`]).
 const MAX_SPRING_PHASE: f64 = 12.0;
@@ -409,7 +414,7 @@ pub struct PhasesConfig {
     pub ejection_speed_mm_per_s: f64,
     /// Steps over which the lower punch's speed ramps from rest to
     /// `ejection_speed_mm_per_s` (its travel grows by `v / ejection_accel_steps` a step); 0
-    /// starts it at full speed. Defaults to 60.
+    /// starts it at full speed; at most 100,000. Defaults to 60.
     ///
     /// A kinematic punch started at full speed drives its travel of one step into the
     /// tablet's bottom layer at once: on the default scene that jolt was the whole 473 N
@@ -692,6 +697,15 @@ impl PressConfig {
             "phases.ejection_speed_mm_per_s",
             self.phases.ejection_speed_mm_per_s,
         )?;
+        // A start ramp near the ejection's step budget would still be crawling when the
+        // budget runs out, the tablet left in the die.
+        if self.phases.ejection_accel_steps > MAX_EJECTION_ACCEL_STEPS {
+            return Err(out_of_range(
+                "phases.ejection_accel_steps",
+                self.phases.ejection_accel_steps as f64,
+                format!("[0, {MAX_EJECTION_ACCEL_STEPS}]"),
+            ));
+        }
         if self.record_every == 0 {
             return Err(out_of_range("record_every", 0.0, "[1, inf)"));
         }

@@ -287,6 +287,12 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
             0.0,
             "(0, inf)",
         ),
+        (
+            |c| c.phases.ejection_accel_steps = 100_001,
+            "phases.ejection_accel_steps",
+            100_001.0,
+            "[0, 100000]",
+        ),
         (|c| c.record_every = 0, "record_every", 0.0, "[1, inf)"),
         (
             |c| c.coupling.force_scale = -1.0,
