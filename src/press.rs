@@ -1819,7 +1819,7 @@ impl Press {
                 .filter(|a| a.punch_pressure_mpa > 0.0 && p_b > a.punch_pressure_mpa)
                 .filter(|a| d_b > a.relative_density)
                 .map(|a| (p_b / a.punch_pressure_mpa).ln() / (d_b - a.relative_density))
-                .fold(None, |m: Option<f64>, k| Some(m.map_or(k, |m| m.max(k))));
+                .reduce(f64::max);
             let aim = (1.0 + TARGET_PRESSURE_AIM) * c.target_pressure_mpa;
             if let Some(slope) = slope.filter(|_| p_b < c.target_pressure_mpa) {
                 let d = d_b + (aim / p_b).ln() / slope;
