@@ -1190,13 +1190,14 @@ fn reference_over_fills(
             v.len()
         ));
     }
-    md.push_str(
+    let (lo, hi) = FILL_FIT_RANGE;
+    md.push_str(&format!(
         "\nThe change of the mean is `100 (mean P_half / mean P_ref - 1)`; its standard error \
          comes from the fills' paired differences `P_half - P_ref`, whose standard deviation \
          (over the mean reference pressure) is the last column; `paired change, mean` is the \
          mean of the fills' own changes. `p_at` interpolates between two held points, `p_fit` \
-         reads one `ln P - D` line through the held points with 0.6 <= D <= 0.95.\n",
-    );
+         reads one `ln P - D` line through the held points with {lo} <= D <= {hi}.\n",
+    ));
     let scratch = scratch_dir(&args.out);
     let _ = std::fs::remove_dir_all(&scratch);
     std::fs::create_dir_all(&scratch)?;
