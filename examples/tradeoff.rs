@@ -128,10 +128,17 @@ struct Args {
     #[arg(long)]
     quiet: bool,
     /// Instead of the study: the reference's own convergence over this many fills (seeds
-    /// `granules.seed` onwards), `reference` against `reference_half` on each, two presses at
-    /// a time; writes `reference_fills.csv` and `reference_fills.md`.
+    /// `granules.seed` onwards), `reference` and each `--against` variant on each, two presses
+    /// at a time; writes `reference_fills.csv` and `reference_fills.md`.
     #[arg(long)]
     fills: Option<usize>,
+    /// With `--fills`: the variants compared with `reference` on every fill (comma-separated).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "reference_half,reference_dt_half"
+    )]
+    against: Vec<String>,
 }
 
 /// Relative densities at which the punch pressures are compared.
@@ -302,6 +309,20 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
             tol * k
         )
     };
+    // `PressConfig::scale_time_step(0.5)` after `scale_travel(k)`, in words.
+    let time_step_halved = |k: f64| {
+        let steps = |n: usize| 2 * ((n as f64 / k).round() as usize).max(1);
+        format!(
+            "dt {:e} s, start {}, decel {}, hold {}, dwell {} steps, stop tolerance {:e} (time \
+             step / 2: every phase as long in time, the punch as fast)",
+            0.5 * base.numerics.dt_s,
+            steps(base.compression.accel_steps.unwrap_or(decel)),
+            steps(decel),
+            steps(hold),
+            2 * base.phases.dwell_steps,
+            0.5 * tol * k
+        )
+    };
     // The default run's force scale (from the overlap bound when the scene says 0), which
     // the stiffness variants keep.
     let scale = base.force_scale();
@@ -325,6 +346,19 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
                 c.coupling.resize_tolerance = 0.0;
             },
         ),
+        Variant::new(
+            "reference_dt_half",
+            format!(
+                "{}, resize_tolerance 0, then {}",
+                travel(0.25),
+                time_step_halved(0.25)
+            ),
+            |c| {
+                c.scale_travel(0.25);
+                c.coupling.resize_tolerance = 0.0;
+                c.scale_time_step(0.5);
+            },
+        ),
         Variant::new("default", "the scene as it is".into(), |_| {}),
         Variant::new("travel_x2", travel(2.0), |c| c.scale_travel(2.0)),
         Variant::new("travel_half", travel(0.5), |c| c.scale_travel(0.5)),
@@ -342,25 +376,7 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
             ),
             |c| c.compression.increment_heckel = 0.0,
         ),
-        Variant::new(
-            "dt_half",
-            format!(
-                "dt {:e} s, start {}, decel {}, hold {}, dwell {} steps (travel per step / 2)",
-                0.5 * base.numerics.dt_s,
-                2 * base.compression.accel_steps.unwrap_or(decel),
-                2 * decel,
-                2 * hold,
-                2 * base.phases.dwell_steps
-            ),
-            |c| {
-                c.numerics.dt_s *= 0.5;
-                // Every start, stop and hold lasts as long in time as the default's.
-                c.compression.accel_steps = c.compression.accel_steps.map(|a| 2 * a);
-                c.compression.decel_steps *= 2;
-                c.compression.hold_steps *= 2;
-                c.phases.dwell_steps *= 2;
-            },
-        ),
+        Variant::new("dt_half", time_step_halved(1.0), |c| c.scale_time_step(0.5)),
         Variant::new("substeps_2", "numerics.substeps 2".into(), |c| {
             c.numerics.substeps = 2
         }),
@@ -981,59 +997,52 @@ fn data_notes(measured: &[Measured], rows: &[TableRow], target_mpa: f64) -> Vec<
     notes
 }
 
-/// A `--fills` measure: its name, the fit's density range (`None`: interpolated between two
-/// held points) and the density.
-type FillMeasure = (&'static str, Option<(f64, f64)>, f64);
-/// What `--fills` compares: the pressure interpolated between two held points at each of
-/// [`DENSITIES`], and read off one `ln P - D` line through the held points with
-/// `FILL_FIT_RANGE.0 <= D <= FILL_FIT_RANGE.1` ([`pressure_at_density`], as
-/// `tests/convergence.rs` reads its curve) at 0.7 and 0.8.
-const FILL_MEASURES: [FillMeasure; 5] = [
-    ("p_at_d0.6", None, 0.6),
-    ("p_at_d0.7", None, 0.7),
-    ("p_at_d0.8", None, 0.8),
-    ("p_fit_at_d0.7", Some(FILL_FIT_RANGE), 0.7),
-    ("p_fit_at_d0.8", Some(FILL_FIT_RANGE), 0.8),
+/// What a `--fills` measure reads off one run's held points.
+#[derive(Clone, Copy)]
+enum Quantity {
+    /// The pressure at this density, interpolated between two held points, MPa.
+    PressureAt(f64),
+    /// The pressure at this density off one `ln P - D` line through the held points with
+    /// `FILL_FIT_RANGE.0 <= D <= FILL_FIT_RANGE.1` ([`pressure_at_density`], as
+    /// `tests/convergence.rs` reads its curve), MPa.
+    PressureFitAt(f64),
+    /// The density at this pressure (MPa), interpolated at its first crossing, as the study's
+    /// `ΔD@P`.
+    DensityAt(f64),
+    /// The Heckel yield pressure of all the held points ([`heckel_fit_auto`]), MPa.
+    HeckelPy,
+}
+
+/// What `--fills` compares: its CSV column and the quantity.
+const FILL_MEASURES: [(&str, Quantity); 10] = [
+    ("p_at_d0.6_mpa", Quantity::PressureAt(0.6)),
+    ("p_at_d0.7_mpa", Quantity::PressureAt(0.7)),
+    ("p_at_d0.8_mpa", Quantity::PressureAt(0.8)),
+    ("p_fit_at_d0.7_mpa", Quantity::PressureFitAt(0.7)),
+    ("p_fit_at_d0.8_mpa", Quantity::PressureFitAt(0.8)),
+    ("d_at_25_mpa", Quantity::DensityAt(25.0)),
+    ("d_at_50_mpa", Quantity::DensityAt(50.0)),
+    ("d_at_100_mpa", Quantity::DensityAt(100.0)),
+    ("d_at_200_mpa", Quantity::DensityAt(200.0)),
+    ("heckel_py_mpa", Quantity::HeckelPy),
 ];
 /// The held points the `--fills` line goes through: above the loose bed's rearrangement, up
 /// to the stroke's end (D 0.84-0.91 on the study scene).
 const FILL_FIT_RANGE: (f64, f64) = (0.6, 0.95);
 
-fn fill_measures(curve: &[(f64, f64)]) -> [Option<f64>; 5] {
+/// The [`FILL_MEASURES`] of one run's held points `(D, P)`; `None` where the curve does not
+/// reach the density or pressure, or no Heckel window fits.
+fn fill_measures(curve: &[(f64, f64)]) -> [Option<f64>; FILL_MEASURES.len()] {
     let pd: Vec<(f64, f64)> = curve.iter().map(|&(d, p)| (p, d)).collect();
-    FILL_MEASURES.map(|(_, fit, d)| match fit {
-        None => interpolate(curve, d),
-        Some(range) => pressure_at_density(&pd, d, range),
+    FILL_MEASURES.map(|(_, q)| match q {
+        Quantity::PressureAt(d) => interpolate(curve, d),
+        Quantity::PressureFitAt(d) => pressure_at_density(&pd, d, FILL_FIT_RANGE),
+        Quantity::DensityAt(p) => interpolate(&pd, p),
+        Quantity::HeckelPy => {
+            let positive: Vec<(f64, f64)> = pd.iter().copied().filter(|&(p, _)| p > 0.0).collect();
+            heckel_fit_auto(&positive).map(|h| h.yield_pressure_mpa)
+        }
     })
-}
-
-/// One fill's reference and halved-reference pressures ([`FILL_MEASURES`], MPa; blank where
-/// a curve does not reach the density).
-#[derive(Serialize)]
-struct FillRow {
-    seed: u64,
-    reference_steps: usize,
-    reference_half_steps: usize,
-    #[serde(rename = "ref_p_at_d0.6_mpa")]
-    ref_p06: Option<f64>,
-    #[serde(rename = "ref_p_at_d0.7_mpa")]
-    ref_p07: Option<f64>,
-    #[serde(rename = "ref_p_at_d0.8_mpa")]
-    ref_p08: Option<f64>,
-    #[serde(rename = "ref_p_fit_at_d0.7_mpa")]
-    ref_fit07: Option<f64>,
-    #[serde(rename = "ref_p_fit_at_d0.8_mpa")]
-    ref_fit08: Option<f64>,
-    #[serde(rename = "half_p_at_d0.6_mpa")]
-    half_p06: Option<f64>,
-    #[serde(rename = "half_p_at_d0.7_mpa")]
-    half_p07: Option<f64>,
-    #[serde(rename = "half_p_at_d0.8_mpa")]
-    half_p08: Option<f64>,
-    #[serde(rename = "half_p_fit_at_d0.7_mpa")]
-    half_fit07: Option<f64>,
-    #[serde(rename = "half_p_fit_at_d0.8_mpa")]
-    half_fit08: Option<f64>,
 }
 
 /// A held point of one fill's run.
@@ -1045,10 +1054,52 @@ struct FillCurvePoint {
     punch_pressure_mpa: f64,
 }
 
-/// `--fills N`: `reference` and `reference_half` on N fills, the change of the mean pressure
-/// at each density with its standard error. A single fill's trajectory is chaotic (halving
-/// the step gives another sequence of force-chain collapses), so the reference's
-/// convergence in travel per step is a statement about the mean over fills.
+/// Steps, the [`FILL_MEASURES`] and the held curve `(D, P)` of one run.
+type FillRun = (usize, [Option<f64>; FILL_MEASURES.len()], Vec<(f64, f64)>);
+
+/// How one variant's mean over the fills differs from the reference's, for one measure.
+struct MeanChange {
+    fills: usize,
+    reference: f64,
+    other: f64,
+    /// `100 (mean other / mean reference - 1)`, %.
+    change: f64,
+    /// Its standard error from the fills' paired differences, %.
+    standard_error: f64,
+    /// The paired differences' standard deviation over the mean reference, %.
+    spread: f64,
+}
+
+/// The change of the mean over the fills where both runs define the measure (at least two).
+fn mean_change(pairs: &[(f64, f64)]) -> Option<MeanChange> {
+    if pairs.len() < 2 {
+        return None;
+    }
+    let n = pairs.len() as f64;
+    let mean = |f: &dyn Fn(&(f64, f64)) -> f64| pairs.iter().map(f).sum::<f64>() / n;
+    let (reference, other) = (mean(&|p| p.0), mean(&|p| p.1));
+    // The two runs of a fill share their bed: the standard error comes from the paired
+    // differences.
+    let mean_diff = other - reference;
+    let var = pairs
+        .iter()
+        .map(|p| (p.1 - p.0 - mean_diff).powi(2))
+        .sum::<f64>()
+        / (n - 1.0);
+    Some(MeanChange {
+        fills: pairs.len(),
+        reference,
+        other,
+        change: 100.0 * (other / reference - 1.0),
+        standard_error: 100.0 * (var / n).sqrt() / reference,
+        spread: 100.0 * var.sqrt() / reference,
+    })
+}
+
+/// `--fills N`: `reference` and each of `--against` on N fills, the change of the mean of each
+/// [`FILL_MEASURES`] with its standard error. A single fill's trajectory is chaotic (halving
+/// the step gives another sequence of force-chain collapses), so the reference's convergence
+/// is a statement about the mean over fills.
 fn reference_over_fills(
     args: &Args,
     base: &PressConfig,
@@ -1062,47 +1113,54 @@ fn reference_over_fills(
     }
     let list = variants(base);
     let pick = |key: &str| {
-        list.iter()
-            .find(|v| v.key == key)
-            .expect("a listed variant")
+        list.iter().find(|v| v.key == key.trim()).ok_or_else(|| {
+            let keys: Vec<&str> = list.iter().map(|v| v.key).collect();
+            format!("--against: no variant {key:?} (one of {})", keys.join(", "))
+        })
     };
-    let (reference, half) = (pick("reference"), pick("reference_half"));
+    // Index 0 is the reference, then `--against` in its order.
+    let mut chosen = vec![pick("reference")?];
+    for key in &args.against {
+        let v = pick(key)?;
+        if chosen.iter().any(|c| c.key == v.key) {
+            return Err(format!("--against: {:?} is the reference or listed twice", v.key).into());
+        }
+        chosen.push(v);
+    }
+    if chosen.len() < 2 {
+        return Err("--against: name at least one variant to compare with the reference".into());
+    }
     let seeds: Vec<u64> = (0..fills as u64).map(|k| base.granules.seed + k).collect();
-    let config = |v: &Variant, seed: u64| -> Result<PressConfig, String> {
-        let mut c = base.clone();
-        c.granules.seed = seed;
-        (v.apply)(&mut c);
-        c.validate()
-            .map(|()| c)
-            .map_err(|e| format!("{} seed {seed}: {e}", v.key))
-    };
     // Every run's scene is checked before anything runs.
-    let mut jobs = Vec::new();
+    let mut tasks = Vec::new();
     for &seed in &seeds {
-        jobs.push((seed, config(reference, seed)?, config(half, seed)?));
+        for v in &chosen {
+            let mut c = base.clone();
+            c.granules.seed = seed;
+            (v.apply)(&mut c);
+            c.validate()
+                .map_err(|e| format!("{} seed {seed}: {e}", v.key))?;
+            tasks.push(c);
+        }
     }
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new(2 * fills as u64)
+        ProgressBar::new(tasks.len() as u64)
     };
-    /// Steps, the [`FILL_MEASURES`] and the held curve `(D, P)` of one run.
-    type Run = Result<(usize, [Option<f64>; 5], Vec<(f64, f64)>), String>;
     bar.set_style(ProgressStyle::with_template(
         "{elapsed_precise} [{bar:30}] {pos}/{len} runs  {msg}",
     )?);
-    let press_at = |c: &PressConfig| -> Run {
+    let press_at = |c: &PressConfig| -> Result<FillRun, String> {
         let mut press = Press::new(c.clone()).map_err(|e| e.to_string())?;
         press.run(|_, _| {}).map_err(|e| e.to_string())?;
         let curve = converged(press.rows());
         Ok((press.steps(), fill_measures(&curve), curve))
     };
     // Two presses at a time (one per core of the development machine), each whole run on
-    // one thread, so a fill's figures do not depend on the thread count; the workers take
-    // the runs in turn, halved references (the longer) and references alternating.
-    let tasks: Vec<&PressConfig> = jobs.iter().flat_map(|(_, r, h)| [h, r]).collect();
+    // one thread, so a fill's figures do not depend on the thread count.
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let slots: Vec<std::sync::Mutex<Option<Run>>> =
+    let slots: Vec<std::sync::Mutex<Option<Result<FillRun, String>>>> =
         tasks.iter().map(|_| std::sync::Mutex::new(None)).collect();
     std::thread::scope(|s| {
         for _ in 0..2 {
@@ -1130,94 +1188,82 @@ fn reference_over_fills(
         }
     }
     bar.finish_and_clear();
-    let rows: Vec<FillRow> = jobs
-        .iter()
-        .zip(results.chunks(2))
-        .map(|((seed, _, _), r)| {
-            let (hs, hp) = (r[0].0, r[0].1);
-            let (rs, rp) = (r[1].0, r[1].1);
-            FillRow {
+    // One fill's runs, in `chosen`'s order.
+    let per_fill: Vec<&[FillRun]> = results.chunks(chosen.len()).collect();
+
+    let cell = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
+    let mut table = vec![
+        ["seed", "variant", "steps"]
+            .into_iter()
+            .map(String::from)
+            .chain(FILL_MEASURES.iter().map(|(name, _)| name.to_string()))
+            .collect::<Vec<String>>(),
+    ];
+    let mut curves = Vec::new();
+    for (seed, runs) in seeds.iter().zip(&per_fill) {
+        for (v, (steps, measures, curve)) in chosen.iter().zip(runs.iter()) {
+            table.push(
+                [seed.to_string(), v.key.to_string(), steps.to_string()]
+                    .into_iter()
+                    .chain(measures.iter().map(|&m| cell(m)))
+                    .collect(),
+            );
+            curves.extend(curve.iter().map(|&(d, p)| FillCurvePoint {
                 seed: *seed,
-                reference_steps: rs,
-                reference_half_steps: hs,
-                ref_p06: rp[0],
-                ref_p07: rp[1],
-                ref_p08: rp[2],
-                ref_fit07: rp[3],
-                ref_fit08: rp[4],
-                half_p06: hp[0],
-                half_p07: hp[1],
-                half_p08: hp[2],
-                half_fit07: hp[3],
-                half_fit08: hp[4],
-            }
-        })
-        .collect();
+                variant: v.key,
+                relative_density: d,
+                punch_pressure_mpa: p,
+            }));
+        }
+    }
+
+    let mean_steps = |k: usize| per_fill.iter().map(|r| r[k].0 as f64).sum::<f64>() / fills as f64;
     let mut md = format!(
-        "# The reference over {fills} fills (seeds {}-{})\n\n`reference`: {}. \
-         `reference_half`: {}.\n\n| measure | fills | mean P, reference (MPa) | mean P, halved \
-         (MPa) | change of the mean | standard error | paired change, mean | fill to fill, paired \
-         (sd) |\n|---|---|---|---|---|---|---|---|\n",
+        "# The reference over {fills} fills (seeds {}-{})\n\n`reference` ({:.0} steps a fill on \
+         average): {}.\n",
         seeds[0],
         seeds[seeds.len() - 1],
-        reference.change,
-        half.change
+        mean_steps(0),
+        chosen[0].change,
     );
-    for (k, (label, _, _)) in FILL_MEASURES.iter().enumerate() {
-        let v: Vec<(f64, f64)> = results
-            .chunks(2)
-            .filter_map(|r| r[1].1[k].zip(r[0].1[k]))
-            .collect();
-        if v.len() < 2 {
-            md.push_str(&format!("| {label} | {} | | | | | | |\n", v.len()));
-            continue;
-        }
-        let n = v.len() as f64;
-        let mean = |f: &dyn Fn(&(f64, f64)) -> f64| v.iter().map(f).sum::<f64>() / n;
-        let (mr, mh) = (mean(&|p| p.0), mean(&|p| p.1));
-        let change = 100.0 * (mh / mr - 1.0);
-        // The standard error of the change of the mean, from the paired differences (the two
-        // runs of a fill share their bed).
-        let diffs: Vec<f64> = v.iter().map(|p| p.1 - p.0).collect();
-        let mean_diff = diffs.iter().sum::<f64>() / n;
-        let var = diffs.iter().map(|x| (x - mean_diff).powi(2)).sum::<f64>() / (n - 1.0);
-        let se = 100.0 * (var / n).sqrt() / mr;
-        let sd = 100.0 * var.sqrt() / mr;
-        let paired = 100.0 * v.iter().map(|p| p.1 / p.0 - 1.0).sum::<f64>() / n;
+    for (k, v) in chosen.iter().enumerate().skip(1) {
         md.push_str(&format!(
-            "| {label} | {} | {mr:.2} | {mh:.2} | {change:+.2}% | {se:.2}% | {paired:+.2}% | \
-             {sd:.1}% |\n",
-            v.len()
+            "\n## `{}` against `reference`\n\n`{}` ({:.0} steps a fill on average): {}.\n\n\
+             | measure | fills | mean, reference | mean, `{}` | change of the mean | standard \
+             error | fill to fill, paired (sd) |\n|---|---|---|---|---|---|---|\n",
+            v.key,
+            v.key,
+            mean_steps(k),
+            v.change,
+            v.key
         ));
+        for (m, (label, _)) in FILL_MEASURES.iter().enumerate() {
+            let pairs: Vec<(f64, f64)> = per_fill
+                .iter()
+                .filter_map(|r| r[0].1[m].zip(r[k].1[m]))
+                .collect();
+            match mean_change(&pairs) {
+                Some(c) => md.push_str(&format!(
+                    "| {label} | {} | {:.4} | {:.4} | {:+.2}% | {:.2}% | {:.1}% |\n",
+                    c.fills, c.reference, c.other, c.change, c.standard_error, c.spread
+                )),
+                None => md.push_str(&format!("| {label} | {} | | | | | |\n", pairs.len())),
+            }
+        }
     }
     let (lo, hi) = FILL_FIT_RANGE;
     md.push_str(&format!(
-        "\nThe change of the mean is `100 (mean P_half / mean P_ref - 1)`; its standard error \
-         comes from the fills' paired differences `P_half - P_ref`, whose standard deviation \
-         (over the mean reference pressure) is the last column; `paired change, mean` is the \
-         mean of the fills' own changes. `p_at` interpolates between two held points, `p_fit` \
-         reads one `ln P - D` line through the held points with {lo} <= D <= {hi}.\n",
+        "\nThe change of the mean is `100 (mean / mean of the reference - 1)` over the fills where \
+         both runs define the measure; its standard error comes from the fills' paired \
+         differences, whose standard deviation (over the reference's mean) is the last column. \
+         `p_at` interpolates between two held points, `p_fit` reads one `ln P - D` line through \
+         the held points with {lo} <= D <= {hi}, `d_at` interpolates the density at the first \
+         held crossing of the pressure, `heckel_py` is the Heckel fit of all the held points.\n",
     ));
     let scratch = scratch_dir(&args.out);
     let _ = std::fs::remove_dir_all(&scratch);
     std::fs::create_dir_all(&scratch)?;
-    let curves: Vec<FillCurvePoint> = jobs
-        .iter()
-        .zip(results.chunks(2))
-        .flat_map(|((seed, _, _), r)| {
-            [("reference_half", &r[0].2), ("reference", &r[1].2)]
-                .into_iter()
-                .flat_map(move |(variant, curve)| {
-                    curve.iter().map(move |&(d, p)| FillCurvePoint {
-                        seed: *seed,
-                        variant,
-                        relative_density: d,
-                        punch_pressure_mpa: p,
-                    })
-                })
-        })
-        .collect();
-    let written = write_csv(&scratch.join("reference_fills.csv"), &rows)
+    let written = write_csv(&scratch.join("reference_fills.csv"), &table)
         .and_then(|()| write_csv(&scratch.join("reference_fills_curves.csv"), &curves))
         .map_err(|e| e.to_string())
         .and_then(|()| {

@@ -878,11 +878,12 @@ impl PressConfig {
         }
     }
 
-    /// The punch travel per step times `k`: a kinematic punch's speed (or strain rate) times
-    /// `k`, the acceleration, deceleration and hold `1 / k` times the steps (at least one;
-    /// every start, stop and hold lasts as long in time), and the approach's last travel
-    /// (`stop_tolerance`) times `k`.
-    /// The convergence checks, the trade-off study and the presets use it.
+    /// The punch travel per step times `k` at the same time step: a kinematic punch's speed
+    /// (or strain rate) times `k`, the acceleration, deceleration and hold `1 / k` times the
+    /// steps (at least one), and the approach's last travel (`stop_tolerance`) times `k`. Every
+    /// start, stop and hold covers the same strain in `1 / k` times the steps, and so lasts
+    /// `1 / k` times as long. The convergence checks, the trade-off study and the presets use
+    /// it.
     pub fn scale_travel(&mut self, k: f64) {
         let c = &mut self.compression;
         c.loading.scale_speed(k);
@@ -892,6 +893,30 @@ impl PressConfig {
             .map(|a| ((a as f64 / k).round() as usize).max(1));
         c.hold_steps = ((c.hold_steps as f64 / k).round() as usize).max(1);
         c.stop_tolerance *= k;
+    }
+
+    /// The time step times `k` with every phase as long in time and the punch as fast: the
+    /// compression's time step `numerics.dt_s` times `k`; the steps of its start, stops and
+    /// holds and of the dwell `1 / k` times as many (at least one; a count of 0 stays 0); the
+    /// approach's last travel per step (`stop_tolerance`) times `k`, so that it moves as fast.
+    /// The fill (at `fill_dt_s`) is left as it is, and so is the ejection when it runs at its
+    /// own `ejection_dt_s` (otherwise its start, `phases.ejection_accel_steps`, scales too).
+    /// The trade-off study's time-step variants use it.
+    pub fn scale_time_step(&mut self, k: f64) {
+        let steps = |n: usize| match n {
+            0 => 0,
+            n => ((n as f64 / k).round() as usize).max(1),
+        };
+        self.numerics.dt_s *= k;
+        let c = &mut self.compression;
+        c.decel_steps = steps(c.decel_steps);
+        c.accel_steps = c.accel_steps.map(steps);
+        c.hold_steps = steps(c.hold_steps);
+        c.stop_tolerance *= k;
+        self.phases.dwell_steps = steps(self.phases.dwell_steps);
+        if self.numerics.ejection_dt_s.is_none() {
+            self.phases.ejection_accel_steps = steps(self.phases.ejection_accel_steps);
+        }
     }
 }
 

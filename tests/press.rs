@@ -632,3 +632,37 @@ fn the_ejection_force_is_the_start_inertia_of_a_tablet_without_residual_wall_str
         force(&long)
     );
 }
+
+#[test]
+fn scaling_the_time_step_keeps_every_phase_as_long_in_time_and_the_punch_as_fast() {
+    let base = PressConfig::from_ron_file("assets/punch_press.ron").unwrap();
+    let mut fine = base.clone();
+    fine.scale_time_step(0.5);
+    let (b, f) = (&base.compression, &fine.compression);
+    assert_eq!(fine.numerics.dt_s, 0.5 * base.numerics.dt_s);
+    // Steps times dt: the start, each stop, each hold and the dwell last as long.
+    assert_eq!(f.decel_steps, 2 * b.decel_steps);
+    assert_eq!(f.accel_steps.unwrap(), 2 * b.accel_steps.unwrap());
+    assert_eq!(f.hold_steps, 2 * b.hold_steps);
+    assert_eq!(fine.phases.dwell_steps, 2 * base.phases.dwell_steps);
+    // The approach's last travel per step over dt: as fast. The loading itself is a speed.
+    assert_eq!(f.stop_tolerance, 0.5 * b.stop_tolerance);
+    assert_eq!(f.loading, b.loading);
+    // The fill and an ejection at its own time step are untouched.
+    assert_eq!(fine.numerics.fill_dt_s, base.numerics.fill_dt_s);
+    assert_eq!(fine.phases.settle_steps, base.phases.settle_steps);
+    assert!(base.numerics.ejection_dt_s.is_some());
+    assert_eq!(
+        fine.phases.ejection_accel_steps,
+        base.phases.ejection_accel_steps
+    );
+    // An ejection at the compression's time step starts as long in time too.
+    let mut shared = base.clone();
+    shared.numerics.ejection_dt_s = None;
+    shared.scale_time_step(0.5);
+    assert_eq!(
+        shared.phases.ejection_accel_steps,
+        2 * base.phases.ejection_accel_steps
+    );
+    fine.validate().expect("the halved scene is valid");
+}
