@@ -25,33 +25,41 @@
 //!
 //! # The reference
 //!
-//! `reference` is the finest setting: the punch travel per step divided by 4 (speed / 4, with
-//! the deceleration and hold steps x 4, so the stops and holds last as long in time) and
-//! `coupling.resize_tolerance` 0 (every collider follows its radius at every step).
-//! `reference_half` halves its travel per step again; its combined error is how far the
-//! reference itself is from converged in travel per step (the issue asks for under 1%).
+//! `reference` is the finest setting: the punch travel per step divided by 4 (speed / 4, the
+//! start, deceleration and hold steps x 4, so that each stop covers the same strain in four
+//! times the steps) and `coupling.resize_tolerance` 0 (every collider follows its radius at
+//! every step). Two variants halve its steps again: `reference_half` its travel per step (the
+//! punch at half the speed, at the same time step) and `reference_dt_half` its time step
+//! (every phase as long in time, the punch as fast: [`PressConfig::scale_time_step`]). How far
+//! each moves it is how far the reference is from converged in that step (the issue asks for
+//! under 1%).
 //!
 //! One fill cannot say that: a 300-granule bed's held points scatter by 10-15% as force
-//! chains form and give way, and halving the step gives another sequence of them. `--fills
-//! N` runs only `reference` and `reference_half`, on N fills (seeds `granules.seed` onwards,
-//! two presses at a time, each on one thread), and writes `reference_fills.csv` (each
-//! fill's steps and pressures), `reference_fills_curves.csv` (every run's held points) and
-//! `reference_fills.md`: for the pressure interpolated at D 0.6, 0.7 and 0.8 and read off a
-//! `ln P - D` line through the held points with 0.6 <= D <= 0.95 at 0.7 and 0.8, the change
-//! of the mean over the fills with its standard error (from the fills' paired differences)
-//! and the paired differences' spread. About 23 s a fill on two cores (48 in 18 minutes).
+//! chains form and give way, and halving a step gives another sequence of them. `--fills N`
+//! runs `reference` and each `--against` variant (default `reference_half,reference_dt_half`;
+//! any variant, the presets' `default` and `travel_x2` too) on N fills (seeds
+//! `granules.seed` onwards, two presses at a time, each on one thread), and writes
+//! `reference_fills.csv` (each run's steps and measures), `reference_fills_curves.csv` (every
+//! run's held points) and `reference_fills.md`: for each measure (the pressure interpolated
+//! at D 0.6, 0.7 and 0.8 and read off a `ln P - D` line through the held points with
+//! 0.6 <= D <= 0.95 at 0.7 and 0.8; the density at 25, 50, 100 and 200 MPa; the Heckel yield
+//! pressure), the change of the mean over the fills with its standard error (from the fills'
+//! paired differences) and the paired differences' spread. The reference and its two
+//! halvings take about 54 s a fill on two cores (48 fills in about 43 minutes; with
+//! `default,travel_x2` as well, 48 minutes, session 11).
 //!
 //! # Variants
 //!
 //! | variant | change from the scene |
 //! |---|---|
-//! | `reference`, `reference_half` | above |
+//! | `reference`, `reference_half`, `reference_dt_half` | above |
 //! | `default` | none |
 //! | `travel_x2`, `travel_half` | speed x 2 / x 0.5, deceleration and hold steps / 2 / x 2 |
 //! | `relief_1` | `coupling.relief_factor` 1 (the return mapping's relief of a granule and its neighbours shrinking alike, the default before 0.5) |
 //! | `heckel_step_off` | `compression.increment_heckel` 0: a stop every `increment_strain` of the height, however loose the bed |
-//! | `dt_half` | `numerics.dt_s` / 2, start, deceleration, hold and dwell steps x 2, same speed (so the travel per step halves too) |
-//! | `substeps_2`, `substeps_8` | `numerics.substeps` 2 / 8 |
+//! | `dt_half` | `numerics.dt_s` / 2 by [`PressConfig::scale_time_step`]: start, deceleration, hold and dwell steps x 2 and the approach's last travel per step / 2, every phase as long in time at the same speed (so the travel per step halves too) |
+//! | `substeps_2`, `substeps_8` | `numerics.substeps` 2 / 8 (Rapier's solver iterations, `num_solver_iterations`) |
+//! | `pgs_iterations_4` | `numerics.pgs_iterations` 4 (Rapier's `num_internal_pgs_iterations`, 1 by default: Gauss-Seidel iterations within a substep) |
 //! | `stiffness_x2`, `stiffness_half` | `numerics.contact_frequency_hz` x / / sqrt 2 (contact stiffness x 2 / / 2) at the `default` run's force scale |
 //! | `granules_150`, `granules_600` | fewer / more granules of the same sizes in the same die (the die raised if the loose column needs it; a count the die refuses is replaced by the nearest one it accepts, and the row named after it) |
 //! | `pressure_avg_1ms`, `relaxation_1ms` | `settings.pressure_avg_time` / `settings.alpha_relaxation_time` 1e-3 s |
@@ -383,6 +391,11 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
         Variant::new("substeps_8", "numerics.substeps 8".into(), |c| {
             c.numerics.substeps = 8
         }),
+        Variant::new(
+            "pgs_iterations_4",
+            "numerics.pgs_iterations 4 (Rapier's Gauss-Seidel iterations a substep)".into(),
+            |c| c.numerics.pgs_iterations = 4,
+        ),
         Variant::new(
             "stiffness_x2",
             format!(
@@ -817,11 +830,25 @@ fn markdown(base: &PressConfig, rows: &[TableRow], notes: &[String], args: &Args
     for r in rows {
         s.push_str(&format!("- `{}`: {}\n", r.variant, r.change));
     }
-    if let Some(h) = rows.iter().find(|r| r.variant == "reference_half") {
+    let halvings: Vec<String> = [
+        ("reference_half", "its travel per step"),
+        ("reference_dt_half", "its time step"),
+    ]
+    .iter()
+    .filter_map(|(key, what)| {
+        let r = rows.iter().find(|r| r.variant == *key)?;
+        Some(format!(
+            "halving {what} changes the punch pressure by up to {} %",
+            cell(r.combined_err_pct, 2, false)
+        ))
+    })
+    .collect();
+    if !halvings.is_empty() {
         s.push_str(&format!(
-            "\nIs the reference converged? Halving its travel per step changes the punch \
-             pressure by up to {} % at D = 0.6-0.8 (the issue wants under 1 %).\n",
-            cell(h.combined_err_pct, 2, false)
+            "\nIs the reference converged? On this one fill {} at D = 0.6-0.8 (the issue wants \
+             under 1 %); one fill's held points scatter by 10-15%, so the answer is the mean \
+             over fills: `--fills N`.\n",
+            halvings.join(", ")
         ));
     }
     s.push_str("\nNotes:\n\n");

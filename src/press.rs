@@ -185,6 +185,10 @@ pub struct NumericsConfig {
     pub dt_s: f64,
     /// Solver substeps (`num_solver_iterations`). Defaults to 4.
     pub substeps: usize,
+    /// Projected Gauss-Seidel iterations of each substep (Rapier's
+    /// `num_internal_pgs_iterations`): more resolve the contact constraints of a substep more
+    /// exactly, at their cost. Range [1, 64]. Defaults to 1 (Rapier's default).
+    pub pgs_iterations: usize,
     /// Natural frequency of granule contacts, Hz (twice this against fixed bodies).
     /// Defaults to 32000: stiff enough that at the overlap bound the simulated forces are
     /// large against the granules' inertia (the compaction is quasi-static at the default
@@ -248,6 +252,7 @@ impl Default for NumericsConfig {
         NumericsConfig {
             dt_s: 1e-4,
             substeps: 4,
+            pgs_iterations: 1,
             contact_frequency_hz: 32_000.0,
             contact_damping_ratio: 1.0,
             fill_dt_s: 2e-4,
@@ -616,6 +621,13 @@ impl PressConfig {
             return Err(out_of_range(
                 "numerics.substeps",
                 self.numerics.substeps as f64,
+                "[1, 64]",
+            ));
+        }
+        if self.numerics.pgs_iterations == 0 || self.numerics.pgs_iterations > 64 {
+            return Err(out_of_range(
+                "numerics.pgs_iterations",
+                self.numerics.pgs_iterations as f64,
                 "[1, 64]",
             ));
         }
@@ -1176,6 +1188,7 @@ impl Press {
         ip.dt = n.fill_dt_s as Real;
         ip.length_unit = (2e-3 * config.granules.mean_radius_mm) as Real;
         ip.num_solver_iterations = n.substeps;
+        ip.num_internal_pgs_iterations = n.pgs_iterations;
         set_contact_frequency(
             ip,
             n.fill_contact_frequency_hz

@@ -222,6 +222,12 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
             "[1, 64]",
         ),
         (
+            |c| c.numerics.pgs_iterations = 0,
+            "numerics.pgs_iterations",
+            0.0,
+            "[1, 64]",
+        ),
+        (
             |c| c.numerics.contact_frequency_hz = 0.0,
             "numerics.contact_frequency_hz",
             0.0,
