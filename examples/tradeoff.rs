@@ -62,7 +62,8 @@
 //! | `pgs_iterations_4` | `numerics.pgs_iterations` 4 (Rapier's `num_internal_pgs_iterations`, 1 by default: Gauss-Seidel iterations within a substep) |
 //! | `stiffness_x2`, `stiffness_half` | `numerics.contact_frequency_hz` x / / sqrt 2 (contact stiffness x 2 / / 2) at the `default` run's force scale |
 //! | `granules_150`, `granules_600` | fewer / more granules of the same sizes in the same die (the die raised if the loose column needs it; a count the die refuses is replaced by the nearest one it accepts, and the row named after it) |
-//! | `pressure_avg_1ms`, `relaxation_1ms` | `settings.pressure_avg_time` / `settings.alpha_relaxation_time` 1e-3 s |
+//! | `pressure_avg_1ms`, `relaxation_1ms` | `settings.pressure_avg_time` / `settings.alpha_relaxation_time` 1e-3 s (without `slow_compression` the relaxation time limits only the elastic dilation) |
+//! | `slow_compression_1ms`, `slow_compression_10ms` | `settings.slow_compression` yes with `alpha_relaxation_time` 1e-3 / 1e-2 s: alpha follows its target by at most `dt / alpha_relaxation_time` a step, compacting too |
 //! | `resize_tol_0`, `resize_tol_1e-3` | `coupling.resize_tolerance` 0 / 1e-3 |
 //! | `serial`, `rayon` | `coupling.parallel_threshold` `usize::MAX` / 0: the law on one thread or on rayon's pool |
 //!
@@ -464,6 +465,24 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
             "relaxation_1ms",
             "settings.alpha_relaxation_time 1e-3 s".into(),
             |c| c.settings.alpha_relaxation_time = 1e-3,
+        ),
+        Variant::new(
+            "slow_compression_1ms",
+            "settings.slow_compression yes, alpha_relaxation_time 1e-3 s (alpha moves by at most \
+             dt / 1 ms a step, compacting too)"
+                .into(),
+            |c| {
+                c.settings.slow_compression = true;
+                c.settings.alpha_relaxation_time = 1e-3;
+            },
+        ),
+        Variant::new(
+            "slow_compression_10ms",
+            "settings.slow_compression yes, alpha_relaxation_time 1e-2 s".into(),
+            |c| {
+                c.settings.slow_compression = true;
+                c.settings.alpha_relaxation_time = 1e-2;
+            },
         ),
         Variant::new("resize_tol_0", "coupling.resize_tolerance 0".into(), |c| {
             c.coupling.resize_tolerance = 0.0
