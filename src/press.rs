@@ -617,19 +617,13 @@ impl PressConfig {
                 return Err(out_of_range(field, g, "[0, 1e7] 1/s"));
             }
         }
-        if self.numerics.substeps == 0 || self.numerics.substeps > 64 {
-            return Err(out_of_range(
-                "numerics.substeps",
-                self.numerics.substeps as f64,
-                "[1, 64]",
-            ));
-        }
-        if self.numerics.pgs_iterations == 0 || self.numerics.pgs_iterations > 64 {
-            return Err(out_of_range(
-                "numerics.pgs_iterations",
-                self.numerics.pgs_iterations as f64,
-                "[1, 64]",
-            ));
+        for (field, n) in [
+            ("numerics.substeps", self.numerics.substeps),
+            ("numerics.pgs_iterations", self.numerics.pgs_iterations),
+        ] {
+            if !(1..=64).contains(&n) {
+                return Err(out_of_range(field, n as f64, "[1, 64]"));
+            }
         }
         // A substep must resolve the contact spring: `2 pi f dt / substeps` at most 12
         // (measured on a 300-granule tablet at a fixed overlap bound: the pressures at D 0.8
@@ -892,18 +886,16 @@ impl PressConfig {
 
     /// The punch travel per step times `k` at the same time step: a kinematic punch's speed
     /// (or strain rate) times `k`, the acceleration, deceleration and hold `1 / k` times the
-    /// steps (at least one), and the approach's last travel (`stop_tolerance`) times `k`. Every
-    /// start, stop and hold covers the same strain in `1 / k` times the steps, and so lasts
-    /// `1 / k` times as long. The convergence checks, the trade-off study and the presets use
-    /// it.
+    /// steps (at least one; 0 stays 0), and the approach's last travel (`stop_tolerance`)
+    /// times `k`. Every start, stop and hold covers the same strain in `1 / k` times the
+    /// steps, and so lasts `1 / k` times as long. The convergence checks, the trade-off study
+    /// and the presets use it.
     pub fn scale_travel(&mut self, k: f64) {
         let c = &mut self.compression;
         c.loading.scale_speed(k);
-        c.decel_steps = ((c.decel_steps as f64 / k).round() as usize).max(1);
-        c.accel_steps = c
-            .accel_steps
-            .map(|a| ((a as f64 / k).round() as usize).max(1));
-        c.hold_steps = ((c.hold_steps as f64 / k).round() as usize).max(1);
+        c.decel_steps = steps_over(c.decel_steps, k);
+        c.accel_steps = c.accel_steps.map(|a| steps_over(a, k));
+        c.hold_steps = steps_over(c.hold_steps, k);
         c.stop_tolerance *= k;
     }
 
@@ -915,10 +907,7 @@ impl PressConfig {
     /// own `ejection_dt_s` (otherwise its start, `phases.ejection_accel_steps`, scales too).
     /// The trade-off study's time-step variants use it.
     pub fn scale_time_step(&mut self, k: f64) {
-        let steps = |n: usize| match n {
-            0 => 0,
-            n => ((n as f64 / k).round() as usize).max(1),
-        };
+        let steps = |n: usize| steps_over(n, k);
         self.numerics.dt_s *= k;
         let c = &mut self.compression;
         c.decel_steps = steps(c.decel_steps);
@@ -929,6 +918,15 @@ impl PressConfig {
         if self.numerics.ejection_dt_s.is_none() {
             self.phases.ejection_accel_steps = steps(self.phases.ejection_accel_steps);
         }
+    }
+}
+
+/// A count of steps for a phase `1 / k` times as long in steps: `n / k` rounded, at least one
+/// (a count of 0 stays 0: the press reads 0 as its own setting).
+fn steps_over(n: usize, k: f64) -> usize {
+    match n {
+        0 => 0,
+        n => ((n as f64 / k).round() as usize).max(1),
     }
 }
 
