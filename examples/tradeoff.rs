@@ -318,18 +318,22 @@ fn variants(base: &PressConfig) -> Vec<Variant> {
             tol * k
         )
     };
-    // `PressConfig::scale_time_step(0.5)` after `scale_travel(k)`, in words.
+    // `PressConfig::scale_time_step(0.5)` after `scale_travel(k)`, in words (read off the
+    // scaled scene itself).
     let time_step_halved = |k: f64| {
-        let steps = |n: usize| 2 * ((n as f64 / k).round() as usize).max(1);
+        let mut c = base.clone();
+        c.scale_travel(k);
+        c.scale_time_step(0.5);
+        let p = &c.compression;
         format!(
             "dt {:e} s, start {}, decel {}, hold {}, dwell {} steps, stop tolerance {:e} (time \
              step / 2: every phase as long in time, the punch as fast)",
-            0.5 * base.numerics.dt_s,
-            steps(base.compression.accel_steps.unwrap_or(decel)),
-            steps(decel),
-            steps(hold),
-            2 * base.phases.dwell_steps,
-            0.5 * tol * k
+            c.numerics.dt_s,
+            p.accel_steps.unwrap_or(p.decel_steps),
+            p.decel_steps,
+            p.hold_steps,
+            c.phases.dwell_steps,
+            p.stop_tolerance
         )
     };
     // The default run's force scale (from the overlap bound when the scene says 0), which
