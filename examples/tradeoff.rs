@@ -709,14 +709,19 @@ fn residual_force(rows: &[PressRow]) -> Option<f64> {
     (start.upper_force_n > 0.0).then(|| 100.0 * end.upper_force_n / start.upper_force_n)
 }
 
-/// The Heckel fit of the converged points with `0 < P <= p_max`.
+/// The Heckel fit of the converged points with `0 < P <= p_max` ([`heckel_of_curve`]).
 fn heckel(rows: &[PressRow], p_max: f64) -> Option<HeckelFit> {
-    let curve: Vec<(f64, f64)> = converged(rows)
-        .into_iter()
-        .filter(|&(_, p)| p > 0.0 && p <= p_max)
-        .map(|(d, p)| (p, d))
+    heckel_of_curve(&converged(rows), p_max)
+}
+
+/// The Heckel fit of held points `(D, P)` with `0 < P <= p_max`.
+fn heckel_of_curve(curve: &[(f64, f64)], p_max: f64) -> Option<HeckelFit> {
+    let pd: Vec<(f64, f64)> = curve
+        .iter()
+        .filter(|&&(_, p)| p > 0.0 && p <= p_max)
+        .map(|&(d, p)| (p, d))
         .collect();
-    heckel_fit_auto(&curve)
+    heckel_fit_auto(&pd)
 }
 
 fn median(xs: &[f64]) -> f64 {
@@ -1088,10 +1093,7 @@ fn fill_measures(curve: &[(f64, f64)]) -> [Option<f64>; FILL_MEASURES.len()] {
         Quantity::PressureAt(d) => interpolate(curve, d),
         Quantity::PressureFitAt(d) => pressure_at_density(&pd, d, FILL_FIT_RANGE),
         Quantity::DensityAt(p) => interpolate(&pd, p),
-        Quantity::HeckelPy => {
-            let positive: Vec<(f64, f64)> = pd.iter().copied().filter(|&(p, _)| p > 0.0).collect();
-            heckel_fit_auto(&positive).map(|h| h.yield_pressure_mpa)
-        }
+        Quantity::HeckelPy => heckel_of_curve(curve, f64::INFINITY).map(|h| h.yield_pressure_mpa),
     })
 }
 
