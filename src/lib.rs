@@ -19,8 +19,9 @@
 //! | [`pressure`] | contact manifolds in, per-granule normal-force sums out |
 //! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
 //! | [`scene`] | ready-made test scenes (a square die bed) and a world tuned for compaction |
+//! | [`curve`] | [`curve::CompactionCurve`]: held points, density at a pressure, pressure at a density, Heckel and Kawakita fits |
 //! | [`press`] | the cylindrical punch press: scene, phases, measurements |
-//! | `report` (feature `report`) | CSV, PNG and VTK output; Heckel and Kawakita fits |
+//! | `report` (feature `report`) | CSV, PNG and VTK output (the fits are re-exported from [`curve::fits`]) |
 //!
 //! # Features
 //!
@@ -54,6 +55,7 @@
 
 pub mod config;
 pub mod coupling;
+pub mod curve;
 pub mod error;
 pub mod law;
 pub mod press;

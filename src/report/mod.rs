@@ -12,7 +12,8 @@ use serde::Serialize;
 
 use crate::error::PowderError;
 
-pub mod fits;
+/// The Heckel and Kawakita fits ([`crate::curve::fits`], re-exported here).
+pub use crate::curve::fits;
 pub mod vtk;
 
 /// Writes `rows` as a CSV file with a header taken from the row type's field names.
