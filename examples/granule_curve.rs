@@ -7,7 +7,7 @@
 //!
 //! ```text
 //! cargo run --release --example granule_curve
-//! cargo run --release --example granule_curve -- --material assets/materials/mcc.ron --compare-hardening
+//! cargo run --release --example granule_curve -- --material assets/materials/exponential/mcc.ron --compare-hardening
 //! cargo run --release --example granule_curve -- --fix "fix powder all powder/update elastic_dilation yes"
 //! cargo run --release --example granule_curve -- --p-max 0.02 --steps 500 --dt 1e-4
 //! cargo run --release --example granule_curve -- --path assets/paths/my_path.ron --out out/my_run

@@ -95,3 +95,8 @@ pub mod prelude {
     pub use crate::law::{GranuleState, LawParams, PressureVector};
     pub use crate::pressure::LawForce;
 }
+
+/// The README's examples, compiled and run by `cargo test --doc`.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

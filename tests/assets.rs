@@ -342,10 +342,10 @@ fn default_scene_is_mcc_by_exponential_hardening_and_the_base_scene_differs_in_t
     assert_eq!(base.settings.use_hardening, Hardening::Base);
     assert_eq!(base.material.compressibility, 30.0);
     assert_eq!(base.material.hardening, Some(1.0));
-    // Nothing else differs but the law and the numerics it was converged on (the base
-    // scene keeps session 7's: 1e-4 s, 20 mm/s, deceleration 60, the approach to 3e-5 of the
-    // height, unloading 30 mm/s, the ejection at the compression's step; the default loads at
-    // a strain rate and starts each increment over 30 steps).
+    // Nothing else differs but the law and the numerics each scene is converged on (the base
+    // scene: 1e-4 s, 20 mm/s, deceleration 60, the approach to 3e-5 of the height, unloading
+    // 30 mm/s, the ejection at the compression's step; the default loads at a strain rate and
+    // starts each increment over 30 steps).
     let mut same = base.clone();
     same.settings.use_hardening = default.settings.use_hardening;
     same.material.compressibility = default.material.compressibility;

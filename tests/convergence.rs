@@ -9,39 +9,10 @@
 //! of `ln P` against `D` over `0.70 <= D <= 0.95` ([`pressure_at_density`]), averaged over
 //! sixteen fills (granule seeds 1 to 16; `CONVERGENCE_FILLS=n` sets another count). On 300
 //! granules single held points scatter by about 10% (force chains forming and giving way)
-//! and the fitted pressure by 4-5% at D 0.8 and 6-9% at D 0.9 from one fill to the next (the
-//! MCC curve is steep there: `d ln P / d D` about 7.6), so a mean of four carries a standard
-//! error of 2-4.5% and cannot resolve 5%: with four fills the stiffness check read +5.5% at D
-//! 0.9 where sixteen read +2.0%. Sixteen fills (standard errors 1.4-1.8% and 2-3%) take
-//! about four minutes for the four checks.
-//!
-//! Measured means at D 0.8 / 0.9 on the default scene's settings (the MCC curve by
-//! exponential hardening, 5e-5 s and a true strain rate of 20 /s, 32 kHz contacts, overlap
-//! bound 5e-2, the return mapping's relief 0.5, the Heckel step 0.2, a start over 30 steps,
-//! deceleration 90 and 20-step holds, the approach's last travel 3e-4 of the height), sixteen
-//! fills, 148.7 / 349.9 MPa: travel halved +4.8% / +1.1% (inside the bound by less than its
-//! standard error; on seeds 17-32 +3.7% / +2.1%), time step halved -1.6% / +1.8%, stiffness
-//! doubled with dt / sqrt 2 -3.1% / -4.3%, stiffness doubled at the same dt -0.3% / -0.8%.
-//!
-//! What the neighbouring settings read (each sixteen fills): deceleration 120 passed the
-//! travel check (+0.7%) but not the stiffness at the same dt (+7.5% at D 0.9; +5.9% on seeds
-//! 17-32); deceleration 60 not the time step's (-6.2% at D 0.8: halving dt halves each stop's
-//! duration); the fill settled at 4e-4 s not the travel's (+5.0% / +5.9%). Session 8's
-//! constant 40 mm/s with start and deceleration 120 read +2.5% / +0.8% (travel), -0.7% /
-//! +1.9% (dt), +0.5% / +2.0% and -0.4% / +4.7% (stiffness): these checks resolve about 3% on
-//! a difference, and the default sits inside all four.
-//!
-//! What made the MCC curve converge in session 8 (each sixteen fills, scratch runs of these
-//! functions): at 1e-4 s (`2 pi f dt / substeps` = 5) the time-step check read -2.5% / +7.2%
-//! and +0.4% / +9.8% on four fills: the stiffer spring response of a better-resolved substep
-//! matters near lock-up, where the MCC curve's D 0.9 lies; from 5e-5 to 2.5e-5 s it moves
-//! by +1.9%. The deceleration over 120 steps instead of 60 (at a constant speed): the travel
-//! check at 60 read +5.5% / -0.5%. The approach's last travel 3e-4 instead of 3e-5 changes
-//! it by less than the fills' scatter for 27% fewer steps.
-//!
-//! The base-hardening scene (`assets/punch_press_base.ron`, session 7's default: 1e-4 s,
-//! deceleration 60), sixteen fills: 136.3 / 226.6 MPa, travel halved +3.5% / +1.5%, stiffness
-//! doubled with dt / sqrt 2 -2.3% / -1.2%.
+//! and the fitted pressure by 4-5% at D 0.8 and 6-9% at D 0.9 from one fill to the next, so
+//! a mean of four fills cannot resolve 5%; sixteen carry standard errors of 1.4-1.8% and
+//! 2-3%. The measured means, the settings around the default that fail, and the command that
+//! prints them are in `docs/convergence.md`.
 #![cfg(feature = "report")]
 
 use std::sync::OnceLock;
@@ -51,7 +22,7 @@ use rapier_powder::report::fits::pressure_at_density;
 
 const DENSITIES: [f64; 2] = [0.8, 0.9];
 const RANGE: (f64, f64) = (0.70, 0.95);
-/// The fills averaged: granule seeds 1 to `CONVERGENCE_FILLS` (default 4).
+/// The fills averaged: granule seeds 1 to `CONVERGENCE_FILLS` (default 16).
 fn seeds() -> Vec<u64> {
     let n = std::env::var("CONVERGENCE_FILLS")
         .ok()
@@ -62,7 +33,7 @@ fn seeds() -> Vec<u64> {
 }
 
 /// The default scene on 300 granules in a 5 mm bore, loaded to D = 0.96 (or 500 MPa: the
-/// stroke ends on its target, and one fill in sixteen passes 250 MPa before D = 0.9).
+/// stroke ends on its target, and one fill in sixteen passes 250 MPa below D = 0.9).
 fn small(seed: u64) -> PressConfig {
     let mut c = PressConfig::from_ron_file("assets/punch_press.ron").expect("default scene");
     c.granules.count = 300;

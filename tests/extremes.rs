@@ -349,9 +349,9 @@ fn alpha_min_near_zero() {
 fn alpha_min_near_one() {
     // beta = 26.8 for alpha_min 0.99 (phi_jam 0.45): the radius is very sensitive to alpha,
     // which has only 1% to go, and shrinks to 76% of r0 at alpha = 1: the stroke reaches the
-    // density target (0.95) before the pressure target, and ends on it (an increment past it,
-    // before the stroke was cut at its target, it read D 1.05 at 12 MPa: balls smaller than
-    // their solid's volume sphere, as the mapping intends, pack past D = 1).
+    // density target (0.95) before the pressure target, and ends on it (a stroke that ran an
+    // increment past its target would read D 1.05 at 12 MPa: balls smaller than their
+    // solid's volume sphere, as the mapping intends, pack past D = 1).
     let mut c = small();
     c.material.alpha_min = 0.99;
     let target_density = c.compression.target_relative_density;

@@ -100,7 +100,7 @@ fn densifies_balances_and_recovers_on(outcome: &PressOutcome, rows: &[PressRow])
         .map(|r| r.wall_friction_n / r.upper_force_n.max(1e-12))
         .fold(f64::NEG_INFINITY, f64::max);
     eprintln!("largest wall share of the punch load while moving: {moving_wall_load:.3}");
-    // (measured 0.19 of the punch load at wall friction 0.25 on both scenes, session 8)
+    // (measured: 0.19 of the punch load at wall friction 0.25 on both scenes)
     assert!(moving_wall_load > 0.003, "a frictional wall carries load");
 
     // Elastic recovery with elastic_dilation on.
@@ -234,12 +234,7 @@ fn densifies_balances_and_recovers() {
     // before it (`ln P` against `D`, the steeper of the secants to the two points before
     // that), shortened when the secant says a full increment
     // would go further, so it lands within the scatter of single held points on 300 granules
-    // and the secant's error (the f32 build lands at 63.1 MPa after a 3.3% step from 56.3,
-    // session 9's two-point secant at 60.3 after a 2.1% step from 59.0, the f64 build then
-    // at 66.5 after a 6.7% step from 52.2; a fill on soft contacts,
-    // `fill_contact_frequency_hz` 3000, landed at 61.9 after a full step from 49.1, the
-    // secant having put the target just past it; with the scene's relief 0.5 and Heckel
-    // step, 69.3 after a full step from 54.8).
+    // and the secant's error (the f32 build lands at 63.1 MPa after a 3.3% step from 56.3).
     let before = loading[loading.len() - 2];
     let (p_before, p_last) = (before.punch_pressure_mpa, last.punch_pressure_mpa);
     let strain = 1.0 - last.compact_height_mm / before.compact_height_mm;
@@ -408,8 +403,8 @@ fn hardening_needs_more_force_and_plastic_granules_do_not_recover() {
 /// The largest in-die recovery of a compact whose granules give nothing back: the contact
 /// springs' and the bed's own springback. At the overlap bound `Pi = 5e-2` a physical
 /// contact is a spring of stiffness `Y r / Pi`; the 2-4 granule thick tablets of these tests
-/// spring back 0.9-2.2% (it was 0.1-0.3% with contacts ten times stiffer against the load,
-/// `Pi = 5e-3`, whose dynamics were too slow for a converged curve).
+/// spring back 0.9-2.2% (0.1-0.3% with contacts ten times stiffer against the load,
+/// `Pi = 5e-3`, whose dynamics are too slow for a converged curve).
 const SPRINGBACK_PERCENT: f64 = 2.5;
 
 #[test]
@@ -435,7 +430,7 @@ fn springback_without_elastic_dilation_vanishes_as_the_contacts_stiffen() {
     // With elastic dilation off the granules give nothing back, so the in-die recovery is the
     // contact springs' (a numerical compliance, not the material's): four times stiffer
     // contacts at the same force scale (frequency x 2, dt / 2 so a substep resolves them as
-    // before) must give back well under what the default ones do. Measured on this scene,
+    // it does the default ones) must give back well under what the default ones do. Measured on this scene,
     // seeds 1 / 2: 0.49 / 0.53% at the default stiffness, 0.23 / 0.24% at x 4, 0.137 / 0.138%
     // at x 16 (about k^-0.45): "about 0" in the limit of stiff contacts. (The f64 build: 0.50
     // and 0.28% for seed 1.) A springback that did not come from the springs would not move.
