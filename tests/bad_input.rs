@@ -1,4 +1,4 @@
-//! Bad input (issue 5): malformed or out-of-range scene files, out-of-range scene fields, bad
+//! Bad input: malformed or out-of-range scene files, out-of-range scene fields, bad
 //! fix lines and scenes whose granules do not fit the die each give one clear error naming
 //! the field (or the line and column of the file), and the example writes no output that
 //! could pass for a result.

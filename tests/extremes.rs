@@ -1,4 +1,4 @@
-//! Stability at the extremes (issue 5): every parameter of the law and of the punch press
+//! Stability at the extremes: every parameter of the law and of the punch press
 //! pushed to the ends of its valid range, and just past them.
 //!
 //! The press tests run a small scene ([`support::small`]: 150 granules in a 3.5 mm bore, a
