@@ -16,8 +16,8 @@
 //! | [`law`] | the per-granule compaction law in pure `f64` maths, no Rapier types |
 //! | [`config`] | [`Material`] and [`Settings`], RON loading, the command-line parser, validation |
 //! | [`error`] | [`PowderError`], the one structured error type |
-//! | [`pressure`] | contact manifolds in, per-granule normal-force sums out |
 //! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
+//! | [`coupling::contact_forces`] | the gather: contact manifolds in, per-granule normal-force sums out |
 //! | [`scene`] | ready-made test scenes (a square die bed) and a world tuned for compaction |
 //! | [`press`] | the cylindrical punch press: scene, phases, measurements |
 //! | `report` (feature `report`) | CSV, PNG and VTK output; Heckel and Kawakita fits |
@@ -57,19 +57,21 @@ pub mod coupling;
 pub mod error;
 pub mod law;
 pub mod press;
-pub mod pressure;
+/// The old path of [`coupling::contact_forces`].
+#[doc(hidden)]
+pub use coupling::contact_forces as pressure;
 #[cfg(feature = "report")]
 pub mod report;
 pub mod scene;
 
 pub use config::{Hardening, Material, Settings};
+pub use coupling::LawForce;
 pub use coupling::{
     CouplingConfig, GranuleInfo, MaterialId, PowderPipeline, RadiusMapping, RapierSets, StepReport,
     Totals,
 };
 pub use error::{FixCommandError, PowderError};
 pub use law::{GranuleState, LawParams, PressureVector};
-pub use pressure::LawForce;
 
 #[cfg(not(any(feature = "f32", feature = "f64")))]
 compile_error!("rapier-powder needs Rapier's precision: the `f32` feature (default) or `f64`");
@@ -88,10 +90,10 @@ pub use rapier3d_f64 as rapier;
 /// The names most programs need.
 pub mod prelude {
     pub use crate::config::{Hardening, Material, Settings};
+    pub use crate::coupling::LawForce;
     pub use crate::coupling::{
         CouplingConfig, MaterialId, PowderPipeline, RadiusMapping, RapierSets,
     };
     pub use crate::error::PowderError;
     pub use crate::law::{GranuleState, LawParams, PressureVector};
-    pub use crate::pressure::LawForce;
 }

@@ -1,4 +1,5 @@
-//! The granule compaction law (MODEL.md, "One update") against values worked out by hand.
+//! The granule compaction law (the `law` module docs, "One update") against values worked out
+//! by hand.
 //!
 //! Every branch of step 3 and every hardening model of step 2 is driven from a state where
 //! the arithmetic is easy, and the expected value is written out in a comment next to the

@@ -1,4 +1,5 @@
-//! Invariants of the granule compaction law for random input (MODEL.md, steps 4 to 6).
+//! Invariants of the granule compaction law for random input (the `law` module docs, "One
+//! update": steps 4 and 5 and the finiteness rule).
 //!
 //! For any validated material and settings (every hardening model, linear and non-linear,
 //! elastic dilation on and off, slow compression on and off, times from 0 to huge) and any

@@ -1,4 +1,4 @@
-//! Contact manifolds in, per-granule normal-force sums out.
+//! Contact manifolds in, per-granule normal-force sums out (the gather).
 //!
 //! One pass over the narrow phase's contact pairs after a Rapier step. For every pair with at
 //! least one granule, the normal force of each manifold the solver actually used
@@ -24,19 +24,19 @@
 //! natural frequency. Rapier's soft contact is the spring `k_ij` with a dashpot
 //! `2 zeta sqrt(k_ij m_eff)` (`SpringCoefficients::cfm_coeff`): at rest `F_ij = S_ij`, and while
 //! the bed is squeezed `F_ij` also carries the dashpot's share, which grows with the squeeze
-//! rate. The law is rate independent, so it reads `S_ij` by default: fed `F_ij` instead, the
-//! granules compact under the dashpot's share too, and on a 300-granule tablet pressed at
-//! 40 mm/s the held punch pressure at D = 0.8 and 0.9 came out 20% lower. `K_i` is what the
-//! granule's own shrink `dr` relieves: each contact loses `k_ij dr`, twice that when the
-//! neighbour is a granule that shrinks alike in the same step, if nothing else moves; the bed
-//! closes in behind the shrink, so the return mapping takes the fraction `kappa` of it.
+//! rate. The law is rate independent, so it reads `S_ij` by default: fed `F_ij`, the granules
+//! would compact under the dashpot's share too (docs/coupling.md, "Why the spring reading",
+//! has the measurement). `K_i` is what the granule's own shrink `dr` relieves: each contact
+//! loses `k_ij dr`, twice that when the neighbour is a granule that shrinks alike in the same
+//! step, if nothing else moves; the bed closes in behind the shrink, so the return mapping
+//! takes the fraction `kappa` of it.
 //!
 //! ## Reading only the pairs that can touch
 //!
-//! The narrow phase holds a pair for every overlap of two collider AABBs: in a packed bed
-//! about eleven per granule, of which four to five touch. Reading a pair's manifold is a
-//! cache miss, so the pass skips a pair of two ball granules whose centres are provably too
-//! far apart for it to hold a solver contact, and reads every other pair:
+//! The narrow phase holds a pair for every overlap of two collider AABBs, and in a packed bed
+//! fewer than half of them touch. Reading a pair's manifold is a cache miss, so the pass skips
+//! a pair of two ball granules whose centres are provably too far apart for it to hold a
+//! solver contact, and reads every other pair:
 //!
 //! `|c_i - c_j| > r_i + r_j + (skin_i + 2 m_i) + (skin_j + 2 m_j) + d_pred + d_recycle`,
 //!
@@ -50,13 +50,13 @@
 //! and without skipping. The remaining pairs are read in three short passes (walk and
 //! skip; keep the pairs with solver contacts; read), each asking the CPU ahead of time for
 //! the memory of later pairs, because the pass is bound by memory latency, not arithmetic.
-//! The overlap of two balls is `r_i + r_j - |c_i - c_j|`; other pairs take it from the solver
-//! contact points.
 
 use crate::rapier::geometry::{ColliderHandle, ColliderSet, ContactPair, NarrowPhase};
 use crate::rapier::math::{Real, Vector};
 use crate::rapier::prelude::{FrictionModel, IntegrationParameters, RigidBodySet};
 use serde::{Deserialize, Serialize};
+
+use super::handle_index::{HandleIndex, NONE};
 
 /// Which normal force of a contact the law reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -73,41 +73,6 @@ pub enum LawForce {
     Spring,
     /// The solver's normal impulse over the step divided by `dt` (spring and dashpot).
     Impulse,
-}
-
-/// A dense `ColliderHandle -> granule index` table, indexed by the handle's arena slot and
-/// checked against its generation (no hashing in per-step loops).
-#[derive(Debug, Clone, Default)]
-pub(crate) struct HandleIndex {
-    slots: Vec<(u32, u32)>,
-}
-
-const NONE: u32 = u32::MAX;
-
-impl HandleIndex {
-    pub(crate) fn get(&self, handle: ColliderHandle) -> Option<usize> {
-        let (slot, generation) = handle.into_raw_parts();
-        match self.slots.get(slot as usize) {
-            Some(&(g, i)) if i != NONE && g == generation => Some(i as usize),
-            _ => None,
-        }
-    }
-
-    pub(crate) fn insert(&mut self, handle: ColliderHandle, index: usize) {
-        let (slot, generation) = handle.into_raw_parts();
-        let slot = slot as usize;
-        if self.slots.len() <= slot {
-            self.slots.resize(slot + 1, (0, NONE));
-        }
-        self.slots[slot] = (generation, index as u32);
-    }
-
-    pub(crate) fn rebuild(&mut self, handles: &[ColliderHandle]) {
-        self.slots.iter_mut().for_each(|s| *s = (0, NONE));
-        for (i, &h) in handles.iter().enumerate() {
-            self.insert(h, i);
-        }
-    }
 }
 
 /// The force on one collider that is not a granule, from the granules touching it.
@@ -349,22 +314,40 @@ fn prefetch<T>(ptr: *const T) {
     let _ = ptr;
 }
 
-/// Zeroes `force` and `stiffness` and fills them from the narrow phase, in the narrow phase's
-/// pair order (one serial pass: the sums are the same on every run). Pairs of two balls
-/// that are provably apart are not read (see the module docs).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn gather(
-    granules: &GranuleView<'_>,
-    narrow_phase: &NarrowPhase,
-    colliders: &ColliderSet,
-    bodies: &RigidBodySet,
-    params: &IntegrationParameters,
-    law_force: LawForce,
-    relief_factor: f64,
-    force: &mut [f64],
-    stiffness: &mut [f64],
-    candidates: &mut Vec<[u32; 3]>,
-) -> GatherOutput {
+/// What the gather reads: the granules, Rapier's sets after the step, the law's choices.
+pub(crate) struct GatherContext<'a> {
+    pub(crate) granules: GranuleView<'a>,
+    /// The narrow phase after the step (contact impulses).
+    pub(crate) narrow_phase: &'a NarrowPhase,
+    pub(crate) colliders: &'a ColliderSet,
+    pub(crate) bodies: &'a RigidBodySet,
+    /// The step's parameters (`dt`, contact softness, prediction and recycle distances).
+    pub(crate) params: &'a IntegrationParameters,
+    pub(crate) law_force: LawForce,
+    /// `kappa` of the relief stiffness, in (0, 1].
+    pub(crate) relief_factor: f64,
+}
+
+/// What the gather writes: the per-granule sums and its reusable pair list.
+pub(crate) struct GranuleSums<'a> {
+    /// Per granule, the normal-force sum the law reads, N.
+    pub(crate) force: &'a mut [f64],
+    /// Per granule, the relief stiffness `K_i`, N/m.
+    pub(crate) stiffness: &'a mut [f64],
+    /// The pairs to read, kept between steps to reuse the allocation.
+    pub(crate) candidates: &'a mut Vec<[u32; 3]>,
+}
+
+/// Zeroes the sums and fills them from the narrow phase, in the narrow phase's pair order
+/// (one serial pass: the sums are the same on every run). Pairs of two balls that are
+/// provably apart are not read (see the module docs).
+pub(crate) fn gather(gx: &GatherContext<'_>, sums: GranuleSums<'_>) -> GatherOutput {
+    let (granules, narrow_phase, params) = (&gx.granules, gx.narrow_phase, gx.params);
+    let GranuleSums {
+        force,
+        stiffness,
+        candidates,
+    } = sums;
     force.iter_mut().for_each(|f| *f = 0.0);
     stiffness.iter_mut().for_each(|k| *k = 0.0);
     let mut out = GatherOutput::default();
@@ -374,15 +357,15 @@ pub(crate) fn gather(
     let omega = |f: Real| (2.0 * std::f64::consts::PI * f as f64).powi(2);
     let cx = PairContext {
         granules,
-        colliders,
-        bodies,
+        colliders: gx.colliders,
+        bodies: gx.bodies,
         inv_dt: 1.0 / params.dt as f64,
         omega_dynamic: omega(params.contact_softness.natural_frequency),
         omega_static: omega(params.static_contact_softness.natural_frequency),
         substeps: params.num_solver_iterations.max(1) as Real,
         per_point_friction: params.friction_model == FrictionModel::Coulomb,
-        spring: law_force == LawForce::Spring,
-        relief_factor,
+        spring: gx.law_force == LawForce::Spring,
+        relief_factor: gx.relief_factor,
     };
     // Beyond the prediction distance a pair gets no new solver contact, and a recycled
     // pair keeps its old ones only while its pose drifts less than the recycle distance.
@@ -478,5 +461,133 @@ fn apply_reading(
                 contacts,
             }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coupling::{CouplingConfig, PowderPipeline, RadiusMapping};
+    use crate::scene::{BoxBed, compaction_world};
+    use crate::{Material, Settings};
+
+    /// The gather's skip test (ball pairs provably apart are not read) never changes what
+    /// the gather sums: a bed falling under gravity, bouncing and settling, then pressed by
+    /// a fast punch, gives bit-identical forces and stiffnesses with and without skipping.
+    #[test]
+    fn skipping_pairs_apart_changes_no_sum() {
+        let r: Real = 0.01;
+        let mut world = compaction_world(5e-4, 400.0, 20.0, 2.0 * r);
+        let config = CouplingConfig {
+            force_scale: 1e-3,
+            radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
+            ..CouplingConfig::default()
+        };
+        let settings = Settings {
+            pressure_avg_time: 0.0,
+            alpha_relaxation_time: 0.0,
+            ..Settings::default()
+        };
+        let mut p = PowderPipeline::new(settings, config).unwrap();
+        let id = p.add_material(Material::default()).unwrap();
+        let bed = BoxBed {
+            n_side: 6,
+            layers: 8,
+            radius_m: r,
+            kinematic_punch: true,
+            friction: 0.3,
+            ..BoxBed::default()
+        }
+        .build(&mut world, &mut p, id)
+        .unwrap();
+        let mut y = world.bodies[bed.punch_body].translation().y;
+        let (mut skipped_total, mut read_total) = (0usize, 0usize);
+        let mut punch_force = 0.0f64;
+        for step in 0..900 {
+            if step >= 300 {
+                y -= 0.02 * r;
+                world.bodies[bed.punch_body]
+                    .set_next_kinematic_translation(Vector::new(0.0, y, 0.0));
+            }
+            world.step();
+            p.drop_removed(&world.colliders);
+            assert!(p.refresh_reach(&world.colliders));
+            let (mut fa, mut ka) = (vec![0.0; p.len()], vec![0.0; p.len()]);
+            let (mut fb, mut kb) = (fa.clone(), ka.clone());
+            let mut scratch = Vec::new();
+            let params = &world.integration_parameters;
+            fn view(p: &PowderPipeline, skip: bool) -> GranuleView<'_> {
+                GranuleView {
+                    index: &p.index,
+                    mass: &p.mass,
+                    radius: &p.radius,
+                    centre: &p.centre,
+                    reach: &p.reach,
+                    skip,
+                }
+            }
+            let (np, co, bo) = (&world.narrow_phase, &world.colliders, &world.bodies);
+            let cx = |skip: bool, law_force: LawForce| GatherContext {
+                granules: view(&p, skip),
+                narrow_phase: np,
+                colliders: co,
+                bodies: bo,
+                params,
+                law_force,
+                relief_factor: 1.0,
+            };
+            // Both readings the law can take: the impulses and the springs' elastic part.
+            let mut a = None;
+            for law_force in [LawForce::Impulse, LawForce::Spring] {
+                let with = gather(
+                    &cx(true, law_force),
+                    GranuleSums {
+                        force: &mut fa,
+                        stiffness: &mut ka,
+                        candidates: &mut scratch,
+                    },
+                );
+                let without = gather(
+                    &cx(false, law_force),
+                    GranuleSums {
+                        force: &mut fb,
+                        stiffness: &mut kb,
+                        candidates: &mut scratch,
+                    },
+                );
+                assert_eq!(fa, fb, "{law_force:?} force sums differ at step {step}");
+                assert_eq!(ka, kb, "stiffness sums differ at step {step}");
+                assert_eq!(
+                    with.boundary, without.boundary,
+                    "boundary forces differ at step {step}"
+                );
+                assert_eq!(with.overlap_count, without.overlap_count, "step {step}");
+                assert_eq!(with.max_overlap, without.max_overlap, "step {step}");
+                a = Some(with);
+            }
+            let a = a.expect("two readings");
+            let on_punch = a.boundary.iter().find(|f| f.collider == bed.punch);
+            punch_force = punch_force.max(on_punch.map_or(0.0, |f| f.force[1]));
+            let margin = params.prediction_distance() + params.contact_recycle_distance();
+            let v = view(&p, true);
+            for pair in np.contact_pairs() {
+                if let (Some(i), Some(j)) =
+                    (p.index.get(pair.collider1), p.index.get(pair.collider2))
+                {
+                    if v.apart(i, j, margin) {
+                        skipped_total += 1;
+                    } else {
+                        read_total += 1;
+                    }
+                }
+            }
+            p.run_law(params.dt as f64).unwrap();
+            p.rescale(&mut world.colliders, &mut world.bodies);
+        }
+        assert!(
+            skipped_total > read_total / 4,
+            "the skip test should skip many pairs: {skipped_total} skipped, {read_total} read"
+        );
+        assert!(punch_force > 0.0, "the punch should have been loaded");
     }
 }

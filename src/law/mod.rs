@@ -1,30 +1,44 @@
 //! The granule compaction law of `fix powder/update`, as pure `f64` maths.
 //!
 //! This module knows nothing of Rapier: it turns a history of dimensionless granule pressures
-//! into a history of relative densities. The coupling layer computes the pressure from contact
-//! forces and applies the density to colliders; everything here can be (and is) checked
-//! against closed forms on its own.
+//! into a history of relative densities. The coupling ([`crate::coupling`]) computes the
+//! pressure from contact forces and applies the density to colliders; everything here can be
+//! (and is) checked against closed forms on its own. This page is the law's specification;
+//! where it differs from the fix powder/update manual page, the last section says how and why.
 //!
 //! # State
 //!
 //! | quantity | meaning | initial |
 //! |---|---|---|
 //! | `alpha` | relative density (solid fraction) of the granule, in `[alpha_min, 1]` | `alpha_min` |
-//! | `alpha_target` | value `alpha` relaxes toward | `alpha_min` |
+//! | `alpha_target` | value `alpha` relaxes toward, in `[alpha_min, 1]` | `alpha_min` |
 //! | `pressure.average` (`p`) | sliding average of the instantaneous pressure | 0 |
 //! | `pressure.max_lower` (`pl`) | pressure at which the granule sits on its elastic branch | 0 |
-//! | `pressure.max` (`pm`) | all-time maximum of `p` (lowered only by tension) | 0 |
+//! | `pressure.max` (`pm`) | yield state: the largest `p` carried (lowered only by tension) | 0 |
+//!
+//! The material ([`Material`]) gives `alpha_min`, the compressibility `c0`, the dilatability
+//! `d`, the hardening coefficient `h`, the compression exponent `n` (all dimensionless),
+//! Young's modulus `Y` (Pa) and the solid density (kg/m^3); the settings ([`Settings`], the
+//! command's keywords) give the two times (s) and the four switches.
+//!
+//! # The pressure
+//!
+//! The instantaneous pressure of granule `i` is dimensionless:
+//!
+//! | quantity | formula | unit |
+//! |---|---|---|
+//! | instantaneous pressure | `p_this = sum_j F_ij / (4 pi r_i^2 Y_i)` | - |
+//! | `F_ij` | normal contact force on `i` from body `j` (granule, wall, punch), positive in compression, negative when cohesive | N |
+//! | `r_i` | the granule's current radius; for a non-ball shape, the radius of the sphere of equal volume | m |
+//!
+//! The coupling computes `p_this`; this module takes it as given.
 //!
 //! # One update with step `dt > 0` and instantaneous pressure `p_this`
 //!
-//! The instantaneous pressure is dimensionless, `p_this = sum_j F_ij / (4 pi r^2 Y)`, with
-//! `F_ij` the normal contact force on the granule (positive in compression); the coupling
-//! layer computes it.
-//!
 //! 1. Average: `w = min(1, dt / pressure_avg_time)` (1 when the time is 0),
-//!    `p = w p_this + (1 - w) p_average`.
-//! 2. Compressibility, with `omega = (alpha_target - alpha_min) / (1 - alpha_min)` and the
-//!    power `x^[n]` meaning `x^n` when `non_linear` and `x` otherwise:
+//!    `p = w p_this + (1 - w) p_average`; `p` is the new `pressure.average`.
+//! 2. Compressibility, with `omega = (alpha_target - alpha_min) / (1 - alpha_min)` in
+//!    `[0, 1]` and the power `x^[n]` meaning `x^n` when `non_linear` and `x` otherwise:
 //!
 //!    | `use_hardening` | `c` |
 //!    |---|---|
@@ -34,18 +48,20 @@
 //!    | `exponential` | `c0 exp(-1 - (h omega)^[n])` |
 //!
 //!    then `c = max(c, 0)`.
-//! 3. Branches, with `d` the dilatability:
+//! 3. Branches (the alpha increment), with `d` the dilatability:
 //!    - loading, `p > pm`: `alpha_target += c (p - pm)`, plus `d c (pm - pl)` first with
 //!      `elastic_dilation` (the elastic reload up to `pm`); then `pm = pl = p`;
-//!    - `elastic_dilation`, `p <= pm`: `alpha_target += d c (p - pl)`, `pl = p` (for `p < 0`
-//!      too);
-//!    - no `elastic_dilation`, `min(0, pl) <= p <= pm`: nothing but `pl = p`;
+//!    - `elastic_dilation`, `p <= pm`: `alpha_target += d c (p - pl)` (negative on
+//!      unloading, positive on reloading), `pl = p`, for `p < 0` too;
+//!    - no `elastic_dilation`, `min(0, pl) <= p <= pm`: nothing but `pl = p` (plastic
+//!      compaction is irreversible);
 //!    - no `elastic_dilation`, `p < min(0, pl)` (tension): with `drop = min(0, pl) - p`,
 //!      `alpha_target -= d c drop`, `pm = max(0, pm - drop)`, `pl = p`.
-//! 4. Clamp `alpha_target` to `[alpha_min, 1]`.
-//! 5. Relax with `rate = dt / alpha_relaxation_time` (unbounded when the time is 0): below
-//!    the target `alpha = max(alpha_target, alpha - rate)`; above it `alpha = alpha_target`,
-//!    or `min(alpha_target, alpha + rate)` with `slow_compression`.
+//! 4. Bounds: clamp `alpha_target` to `[alpha_min, 1]`.
+//! 5. Relaxation (slow compression), with `rate = dt / alpha_relaxation_time` (unbounded when
+//!    the time is 0): with the target below `alpha` (dilation),
+//!    `alpha = max(alpha_target, alpha - rate)`; with the target above it (compression),
+//!    `alpha = alpha_target`, or `min(alpha_target, alpha + rate)` with `slow_compression`.
 //!
 //! The increments of step 3 depend on the pressure path alone, not on how many steps it took
 //! (exactly so without hardening). Step 3 is explicit: `c` is evaluated before the increment.
@@ -58,27 +74,56 @@
 //! state as it was; so does one whose result would not be finite. For finite input and a
 //! validated material every state stays finite and `alpha` stays in `[alpha_min, 1]`.
 //!
-//! # Where this reading departs from the manual page
+//! Inside a bed the pressure is not given: a granule's own shrink relieves its contacts
+//! within the step. [`ContactLoad`] solves for the pressure that the contacts carry after
+//! the increment and the law together agree on (a return mapping onto the yield state), and
+//! the update above is then stepped with it.
 //!
-//! The manual page (`fix_powder_update.txt`) has typos and gaps; the project's exact reading
-//! is `MODEL.md`, which this module implements.
+//! # Defaults
 //!
-//! | manual page statement | our reading | why |
+//! | setting | default | material field | default |
+//! |---|---|---|---|
+//! | `alpha_relaxation_time` | 0.01 s | `alpha_min` | 0.5 |
+//! | `pressure_avg_time` | 0.01 s | `compressibility` | 50 |
+//! | `use_hardening` | `no` | `dilatability` | 0.05 |
+//! | `slow_compression` | `no` | `hardening` | 0.5 |
+//! | `elastic_dilation` | `no` | `compression_exponent` | none |
+//! | `non_linear` | `no` | `youngs_modulus`, `solid_density` | 8e9 Pa, 1560 kg/m^3 |
+//!
+//! The settings' defaults are the manual page's; the material's are a generic,
+//! microcrystalline-cellulose-like granule of this crate's own (the page gives none).
+//!
+//! # Where this law departs from the manual page
+//!
+//! The fix powder/update manual page has typos and gaps; this table lists every statement
+//! of the page that this module reads otherwise, or fills in.
+//!
+//! | manual page statement | this law | why |
 //! |---|---|---|
 //! | `p_this = sum f.n / (4 r pi Y)` | `sum F / (4 pi r^2 Y)` | with `r` the pressure would carry a length unit while `c` is dimensionless; `4 pi r^2` is the sphere's surface |
 //! | "if the previous maximum pressure exceeds the current particle pressure ... then the particle is compressed" | compress when `p > pm` | the printed condition is reversed: a granule compacts when the load exceeds what it has carried |
 //! | `alpha^n += alpha^(n-1) + c (p - pmax)` | `alpha_target += c (p - pm)` | `+=` of the previous value as well would double alpha each step |
 //! | `omega(alpha)` | `omega(alpha_target)` | the increment is applied to the target; with `slow_compression` alpha lags and `omega(alpha)` would make the result depend on the relaxation and the step count |
 //! | `w = dt / tau`, `p = p_this w + p (1 - w)` | `w = min(1, dt / tau)`, `w = 1` for `tau = 0` | `dt > tau` would give the old value a negative weight |
+//! | alpha changes by at most `dt / alpha_relaxation_time` per step | no limit when the time is 0 | the page's rate is a division by zero there; 0 means instant |
 //! | tension: `alpha += d c p`, `p_max = p_max - p` | `alpha_target -= d c (min(0, pl) - p)` whenever `p` falls below `min(0, pl)` (`pl` the previous pressure, so every new descent in tension dilates again), `pm = max(0, pm - drop)` | adding `d c p` every step makes dilation grow with the step count; `p_max - p` with `p < 0` would raise `p_max`, while re-compression should restart plastically at a lower pressure |
 //! | elastic dilation "below the previously experienced p_max" | the elastic branch `d c (p - pl)` for every `p <= pm`, negative `p` included | one reversible branch; reload at `d c` up to `pm` then plastic, as the page says |
-//! | no `c >= 0` statement; `h` "e.g. 0.5" | `c = max(c, 0)`; `h` in `[0, 1]` for `base` and `exponent`, `[0, inf)` for `exponential` | a granule never decompresses under rising load; `h > 1` would make base `c` negative and exponent `c` leave `[min(c0, 1), max(c0, 1)]` |
 //! | exponential `c exp(-1 - h omega)` | as printed | kept, though it gives `c0 / e` at `omega = 0` |
+//! | no `c >= 0` statement; `h` "e.g. 0.5" | `c = max(c, 0)`; `h` in `[0, 1]` for `base` and `exponent`, `[0, inf)` for `exponential` | a granule never decompresses under rising load; `h > 1` would make base `c` negative and exponent `c` leave `[min(c0, 1), max(c0, 1)]` |
+//! | `hardening` "only required if use_hardening is not no", `compression_exponent` "only required if non_linear yes" | a missing field the settings need is an error; `compression_exponent` is needed when `non_linear` is on with a hardening model, `dilatability` when `elastic_dilation` is on (omitted otherwise: `d = 0`) | `non_linear` without hardening changes nothing; a model silently run without its coefficient is a calibration error |
 //! | pressure vector components "average, max_lower, max_lower" | `average`, `max_lower`, `max` | the third is the all-time maximum |
 //! | defaults for `elastic_dilation`, `non_linear`: none | both `no` | off unless asked for |
-//! | `elastic_dilation`, `non_linear` listed as "value", not keyword | keywords like the others | the example line uses them as keywords |
+//! | `elastic_dilation`, `non_linear` listed as "value", not keyword | keywords like the others | the page's example line uses them as keywords |
 //! | a keyword given twice: unspecified | an error | a silently ignored value is a calibration error waiting to happen |
+//! | no statement on bad input | a non-finite `p_this` or `dt`, or `dt <= 0`, is an error that leaves the state unchanged | a non-finite state would reach the collider's radius |
 //! | `r` of a particle | for a non-ball shape, the radius of the sphere of equal volume | the page knows only spheres |
+//!
+//! How the coupling reads the contact forces departs from the page as well; those
+//! departures are tabulated in [`crate::coupling`].
+
+mod return_mapping;
+
+pub use return_mapping::ContactLoad;
 
 use crate::config::{Hardening, Material, Settings};
 use crate::error::PowderError;

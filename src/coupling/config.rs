@@ -1,0 +1,127 @@
+//! The coupling's own knobs and their validation.
+
+use serde::{Deserialize, Serialize};
+
+use super::contact_forces::LawForce;
+use crate::config::{non_negative, out_of_range, positive};
+use crate::error::PowderError;
+
+/// A material registered with [`PowderPipeline::add_material`](super::PowderPipeline::add_material).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct MaterialId(pub usize);
+
+/// How alpha maps to the collider's effective contact radius:
+/// `r_eff = r0 (alpha_min / alpha)^beta`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RadiusMapping {
+    /// `beta = 1/3`: the radius of the sphere with the granule's volume. A bed of rigid balls
+    /// that shrink this way jams near a solid fraction of 0.55-0.64.
+    Volume,
+    /// `beta = (1 + ln(phi_jam) / ln(alpha_min)) / 3`: granules flatten and fill the gaps, so a
+    /// bed jammed at ball solid fraction `phi_jam` reaches full density as alpha -> 1.
+    Jammed {
+        /// The ball solid fraction at which the bed jams (0 < phi_jam < 1), e.g. 0.565.
+        phi_jam: f64,
+    },
+    /// A given exponent `beta >= 0`.
+    Exponent(f64),
+}
+
+impl RadiusMapping {
+    /// The exponent `beta` for a material with this `alpha_min`.
+    pub fn beta(&self, alpha_min: f64) -> f64 {
+        match *self {
+            RadiusMapping::Volume => 1.0 / 3.0,
+            RadiusMapping::Jammed { phi_jam } => (1.0 + phi_jam.ln() / alpha_min.ln()) / 3.0,
+            RadiusMapping::Exponent(beta) => beta,
+        }
+    }
+
+    fn validate(&self) -> Result<(), PowderError> {
+        match *self {
+            RadiusMapping::Volume => Ok(()),
+            RadiusMapping::Jammed { phi_jam } if phi_jam > 0.0 && phi_jam < 1.0 => Ok(()),
+            RadiusMapping::Jammed { phi_jam } => Err(out_of_range(
+                "coupling.radius_mapping.phi_jam",
+                phi_jam,
+                "(0, 1)",
+            )),
+            RadiusMapping::Exponent(b) => non_negative("coupling.radius_mapping.beta", b),
+        }
+    }
+}
+
+/// The coupling's own knobs (the law's are in [`Settings`](crate::Settings)).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CouplingConfig {
+    /// The stiffness scale `s`, > 0: the pressure uses the numerical modulus `s Y`, and a
+    /// simulated force `F` stands for the physical force `F / s` (see the coupling's
+    /// "Stiffness scale"). Defaults to 1 (physical).
+    pub force_scale: f64,
+    /// Alpha to effective contact radius. Defaults to [`RadiusMapping::Volume`].
+    pub radius_mapping: RadiusMapping,
+    /// Relative radius change, >= 0, below which a collider is not resized (each resize costs
+    /// the pair its contact recycling and a broad-phase refit). The return mapping counts a
+    /// held-back shrink as relief to come, so the tolerance only delays a resize; keep it well
+    /// below the contacts' elastic overlap (`delta / r`), or the delay is as large as the
+    /// elastic strain. Defaults to 1e-5.
+    pub resize_tolerance: f64,
+    /// Which contact force the law reads: the springs' elastic part or the solver's impulse
+    /// over the step (spring and dashpot). Defaults to [`LawForce::Spring`] (rate
+    /// independent, as the law is).
+    pub law_force: LawForce,
+    /// Solve the coupled update (return mapping, [`ContactLoad`](crate::law::ContactLoad));
+    /// off gives the explicit scheme (the law fed the pressure measured before the shrink),
+    /// for comparison. Defaults to true.
+    pub return_mapping: bool,
+    /// The return mapping's relief stiffness as a fraction `kappa`, in (0, 1], of the relief
+    /// a granule's shrink would get if it and its granule neighbours shrank alike within the
+    /// step and nothing else moved: `K_i = kappa sum_j k_ij (1 + [j is a granule])`. The bed
+    /// closes in behind a shrinking granule within the step, so the relief it gets is less;
+    /// `kappa` sets how many steps the bed takes to reach the plastic equilibrium of a punch
+    /// position, not that equilibrium. Too small, and granules shrink past their equilibrium
+    /// (irreversibly); close to 1, a held punch relaxes less but a moving one needs more
+    /// steps. Defaults to 0.5 (docs/coupling.md, "The relief factor", has the measurements);
+    /// take 1 for a study of long holds.
+    pub relief_factor: f64,
+    /// Granule count from which the law runs on rayon's thread pool. Defaults to 2048.
+    pub parallel_threshold: usize,
+    /// The largest overlap of a granule contact, relative to the granule radius, > 0, that
+    /// the run accepts without a warning in its [`StepReport`](super::StepReport). Defaults to
+    /// 0.05.
+    pub max_overlap_warning: f64,
+}
+
+impl Default for CouplingConfig {
+    fn default() -> Self {
+        CouplingConfig {
+            force_scale: 1.0,
+            radius_mapping: RadiusMapping::Volume,
+            resize_tolerance: 1e-5,
+            law_force: LawForce::Spring,
+            return_mapping: true,
+            relief_factor: 0.5,
+            parallel_threshold: 2048,
+            max_overlap_warning: 0.05,
+        }
+    }
+}
+
+impl CouplingConfig {
+    /// Checks every field; the first one out of range is the error.
+    pub fn validate(&self) -> Result<(), PowderError> {
+        positive("coupling.force_scale", self.force_scale)?;
+        non_negative("coupling.resize_tolerance", self.resize_tolerance)?;
+        if !(self.relief_factor > 0.0 && self.relief_factor <= 1.0) {
+            return Err(out_of_range(
+                "coupling.relief_factor",
+                self.relief_factor,
+                "(0, 1]",
+            ));
+        }
+        positive("coupling.max_overlap_warning", self.max_overlap_warning)?;
+        self.radius_mapping.validate()
+    }
+}

@@ -1,0 +1,468 @@
+//! The plugin: granule colliders of a Rapier world that compact under contact load.
+//!
+//! # Data flow of one step
+//!
+//! ```text
+//! PhysicsPipeline::step ──> PowderPipeline::update
+//!                            1. drop granules whose collider was removed
+//!                            2. gather: narrow-phase solver contacts -> F_i, K_i per granule
+//!                            3. law: p_this = F_i / (4 pi r_i^2 s Y_i), coupled update (rayon)
+//!                            4. rescale: r_i = r0_i (alpha_min / alpha_i)^beta, mass fixed
+//! ```
+//!
+//! | file | what it holds |
+//! |---|---|
+//! | `mod.rs` | [`PowderPipeline`]: registration, the update's pipeline |
+//! | [`contact_forces`] | step 2, the gather: contact manifolds in, per-granule force sums out |
+//! | `config.rs` | [`CouplingConfig`], [`RadiusMapping`], [`MaterialId`] |
+//! | `rescale.rs` | step 4: [`effective_radius`] and the rescaled shapes |
+//! | `report.rs`, `queries.rs` | [`StepReport`], [`GranuleInfo`], [`Totals`] and the queries |
+//!
+//! Step 3's maths, [`ContactLoad`], is pure `f64` and lives beside the law
+//! ([`crate::law`]).
+//!
+//! The pressure is read *after* the step because only then do the contacts hold the impulses
+//! the solver applied over that step (`ContactData::impulse`, summed over substeps).
+//! `PhysicsHooks` run before the solve, when those impulses do not exist yet, and a hook also
+//! switches contact recycling off for its colliders; so this plugin uses none. The new radii
+//! take effect in the next step, as a user's own `shape_mut` edit would.
+//!
+//! # The coupled update (return mapping)
+//!
+//! Fed the pressure measured before it shrinks, a granule overshoots: its shrink relieves
+//! its contacts of more load than their elastic give, and a held punch loses its force.
+//! Each granule instead solves for the alpha increment consistent with the force its
+//! contacts carry after the shrink ([`ContactLoad::consistent_pressure`]), with the relief
+//! stiffness `K` of the gather: a fraction `kappa` ([`CouplingConfig::relief_factor`]) of
+//! what the contacts would lose if the granule and its granule neighbours shrank alike and
+//! nothing else moved. The bed closes in behind a shrinking granule within the step, so the
+//! update is a relaxation over steps towards the plastic equilibrium of each punch position,
+//! and `kappa` its factor: it sets how many steps the bed needs to get there, not where it
+//! gets (too small, and a granule shrinks past its equilibrium; irreversibly, since alpha
+//! never falls back). `K` sums the contact springs' stiffness: Rapier contacts are springs
+//! `k = m_eff (2 pi f)^2` plus a dashpot, and `F` is by default the springs' elastic force
+//! `sum k_ij delta_ij` ([`LawForce::Spring`]): then `F - K dr` is what the springs carry
+//! after the shrink, and a moving contact's dashpot force, which says how fast the bed is
+//! squeezed and not how hard, never compacts a granule.
+//!
+//! # Where the coupling departs from the manual page
+//!
+//! The law's own departures from the fix powder/update manual page are tabulated in
+//! [`crate::law`]; these are the coupling's.
+//!
+//! | manual page | the coupling | why |
+//! |---|---|---|
+//! | `f_ij . n_ij`, the contact forces of the step | by default the contact springs' elastic force `k_ij delta_ij` ([`LawForce::Spring`]); the solver's impulse over the step divided by `dt` with [`LawForce::Impulse`] | the two agree at rest (a resting column reads its weight either way); while the bed is squeezed the impulse also carries the dashpot's share, under which the rate-independent law would compact granules (docs/coupling.md, "Why the spring reading") |
+//! | `f_ij` from every contact partner | walls and punches read the same way, with `m_eff` the granule's mass | one reading for every contact |
+//! | Young's modulus `Y` | the numerical modulus `s Y` ([`CouplingConfig::force_scale`]) | see "Stiffness scale" below |
+//! | the law fed the pressure of the step | the coupled update above; [`CouplingConfig::return_mapping`] `false` feeds the measured pressure | the shrink relieves the contacts within the step |
+//! | no statement on how a particle's size follows `alpha` | effective radius `r0 (alpha_min / alpha)^beta` ([`RadiusMapping`]), mass fixed | rigid balls shrinking by volume jam near a solid fraction of 0.55-0.64; [`RadiusMapping::Jammed`] lets the bed reach full density |
+//!
+//! # Stiffness scale
+//!
+//! Rapier's contact stiffness comes from mass and natural frequency, not from a modulus.
+//! Keeping overlaps small at the loads the law needs takes a numerical modulus far below the
+//! material's: the pressure is computed with `s Y` where `s = force_scale`
+//! ([`CouplingConfig::force_scale`]), and all contact forces of the simulation then stand for
+//! physical forces `F / s`. Physical stresses are `p Y`. This holds while inertia is
+//! negligible (quasi-static compaction), and gravity must be scaled by `s` too (or the law
+//! frozen while a bed settles under real gravity: [`PowderPipeline::set_frozen`]).
+
+mod config;
+pub mod contact_forces;
+mod handle_index;
+mod queries;
+mod report;
+mod rescale;
+
+use rayon::prelude::*;
+
+use crate::rapier::geometry::{ColliderHandle, ColliderSet, NarrowPhase};
+use crate::rapier::math::Real;
+use crate::rapier::prelude::{IntegrationParameters, PhysicsWorld, RigidBodySet};
+
+use crate::config::{Material, Settings};
+use crate::error::PowderError;
+use crate::law::{GranuleState, LawParams};
+use contact_forces::{GatherContext, GatherOutput, GranuleSums, GranuleView, gather};
+use handle_index::HandleIndex;
+use rescale::ShapeKind;
+
+pub use crate::law::ContactLoad;
+pub use config::{CouplingConfig, MaterialId, RadiusMapping};
+pub use contact_forces::{BoundaryForce, LawForce};
+pub use report::{GranuleInfo, OverlapWarning, StepReport, Totals};
+pub use rescale::effective_radius;
+
+/// The Rapier sets one update reads and writes.
+pub struct RapierSets<'a> {
+    /// The rigid bodies (granule bodies are woken when their granule changes).
+    pub bodies: &'a mut RigidBodySet,
+    /// The colliders (granule shapes are rescaled).
+    pub colliders: &'a mut ColliderSet,
+    /// The narrow phase after the step (contact impulses).
+    pub narrow_phase: &'a NarrowPhase,
+    /// The step's parameters (`dt`, contact softness).
+    pub integration_parameters: &'a IntegrationParameters,
+}
+
+impl<'a> RapierSets<'a> {
+    /// Borrows the sets of a [`PhysicsWorld`].
+    pub fn from_world(world: &'a mut PhysicsWorld) -> RapierSets<'a> {
+        RapierSets {
+            bodies: &mut world.bodies,
+            colliders: &mut world.colliders,
+            narrow_phase: &world.narrow_phase,
+            integration_parameters: &world.integration_parameters,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct MaterialEntry {
+    material: Material,
+    params: LawParams,
+    beta: f64,
+}
+
+/// The powder plugin: per-granule compaction state in contiguous vectors, one
+/// `ColliderHandle -> index` table, a material table. Call [`PowderPipeline::update`] after
+/// each `PhysicsPipeline::step`.
+#[derive(Debug, Clone)]
+pub struct PowderPipeline {
+    settings: Settings,
+    config: CouplingConfig,
+    materials: Vec<MaterialEntry>,
+    frozen: bool,
+    index: HandleIndex,
+    handles: Vec<ColliderHandle>,
+    material_of: Vec<u32>,
+    state: Vec<GranuleState>,
+    shape: Vec<ShapeKind>,
+    r0: Vec<f64>,
+    radius: Vec<f64>,
+    mass: Vec<f64>,
+    force: Vec<f64>,
+    stiffness: Vec<f64>,
+    p_this: Vec<f64>,
+    /// World centre of each granule collider at the last update, m (the gather's skip test).
+    centre: Vec<[Real; 3]>,
+    /// How far each granule moved in the last step, m (infinite before its first update).
+    motion: Vec<Real>,
+    /// Each granule's share of the distance within which a pair may hold solver contacts,
+    /// m (infinite for non-balls and new granules: never skipped).
+    reach: Vec<Real>,
+    /// The gather's pair list, kept to reuse its allocation.
+    candidates: Vec<[u32; 3]>,
+    boundary: Vec<BoundaryForce>,
+    dropped_total: usize,
+    last: StepReport,
+}
+
+impl PowderPipeline {
+    /// A plugin with these law settings and coupling knobs (both validated).
+    pub fn new(settings: Settings, config: CouplingConfig) -> Result<PowderPipeline, PowderError> {
+        settings.validate()?;
+        config.validate()?;
+        Ok(PowderPipeline {
+            settings,
+            config,
+            materials: Vec::new(),
+            frozen: false,
+            index: HandleIndex::default(),
+            handles: Vec::new(),
+            material_of: Vec::new(),
+            state: Vec::new(),
+            shape: Vec::new(),
+            r0: Vec::new(),
+            radius: Vec::new(),
+            mass: Vec::new(),
+            force: Vec::new(),
+            stiffness: Vec::new(),
+            p_this: Vec::new(),
+            centre: Vec::new(),
+            motion: Vec::new(),
+            reach: Vec::new(),
+            candidates: Vec::new(),
+            boundary: Vec::new(),
+            dropped_total: 0,
+            last: StepReport::default(),
+        })
+    }
+
+    /// The law settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The coupling knobs.
+    pub fn config(&self) -> &CouplingConfig {
+        &self.config
+    }
+
+    /// Registers a material (validated against the settings); granules refer to it by id.
+    pub fn add_material(&mut self, material: Material) -> Result<MaterialId, PowderError> {
+        let params = LawParams::new(&material, &self.settings)?;
+        let beta = self.config.radius_mapping.beta(material.alpha_min);
+        self.materials.push(MaterialEntry {
+            material,
+            params,
+            beta,
+        });
+        Ok(MaterialId(self.materials.len() - 1))
+    }
+
+    /// A registered material.
+    pub fn material(&self, id: MaterialId) -> Option<&Material> {
+        self.materials.get(id.0).map(|m| &m.material)
+    }
+
+    /// Freezes (or thaws) the law: while frozen, forces are still gathered and reported but
+    /// no granule compacts (for filling and settling under real gravity).
+    pub fn set_frozen(&mut self, frozen: bool) {
+        self.frozen = frozen;
+    }
+
+    /// Makes a collider a granule of `material`. Its current size is its uncompressed size
+    /// (`alpha = alpha_min`); its mass is set to `alpha_min * solid_density * volume` and stays
+    /// so (the collider's density setting is replaced by a fixed mass).
+    ///
+    /// Errors: an unknown handle or material, a collider already registered, a collider
+    /// without a parent body, or a shape other than ball, cuboid, capsule, cylinder or convex
+    /// polyhedron.
+    pub fn add_granule(
+        &mut self,
+        collider: ColliderHandle,
+        material: MaterialId,
+        colliders: &mut ColliderSet,
+        bodies: &mut RigidBodySet,
+    ) -> Result<usize, PowderError> {
+        let entry = self
+            .materials
+            .get(material.0)
+            .ok_or(PowderError::UnknownMaterial { id: material.0 })?;
+        if self.index.get(collider).is_some() {
+            return Err(PowderError::AlreadyGranule {
+                collider: collider.into_raw_parts(),
+            });
+        }
+        let co = colliders
+            .get_mut(collider)
+            .ok_or(PowderError::UnknownCollider {
+                collider: collider.into_raw_parts(),
+            })?;
+        let parent = co.parent().ok_or(PowderError::NoParentBody {
+            collider: collider.into_raw_parts(),
+        })?;
+        let (kind, r0) = ShapeKind::of(co, collider)?;
+        let volume = 4.0 / 3.0 * std::f64::consts::PI * r0.powi(3);
+        let mass = entry.material.alpha_min * entry.material.solid_density * volume;
+        co.set_mass(mass as Real);
+        if let Some(rb) = bodies.get_mut(parent) {
+            rb.wake_up(true);
+        }
+
+        let i = self.handles.len();
+        self.index.insert(collider, i);
+        self.handles.push(collider);
+        self.material_of.push(material.0 as u32);
+        self.state.push(GranuleState::new(&entry.material));
+        self.shape.push(kind);
+        self.r0.push(r0);
+        self.radius.push(r0);
+        self.mass.push(mass);
+        self.force.push(0.0);
+        self.stiffness.push(0.0);
+        self.p_this.push(0.0);
+        self.centre.push([Real::NAN; 3]);
+        self.motion.push(Real::INFINITY);
+        self.reach.push(Real::INFINITY);
+        Ok(i)
+    }
+
+    /// Drops the granules whose collider is no longer in `colliders` (also done at the start
+    /// of every update); returns how many. Order of the others is kept.
+    pub fn drop_removed(&mut self, colliders: &ColliderSet) -> usize {
+        // The common case, nothing removed, allocates nothing.
+        if self.handles.iter().all(|&h| colliders.get(h).is_some()) {
+            return 0;
+        }
+        let keep: Vec<bool> = self
+            .handles
+            .iter()
+            .map(|&h| colliders.get(h).is_some())
+            .collect();
+        let dropped = keep.iter().filter(|k| !**k).count();
+        if dropped == 0 {
+            return 0;
+        }
+        fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().unwrap_or(&true));
+        }
+        retain(&mut self.handles, &keep);
+        retain(&mut self.material_of, &keep);
+        retain(&mut self.state, &keep);
+        retain(&mut self.shape, &keep);
+        retain(&mut self.r0, &keep);
+        retain(&mut self.radius, &keep);
+        retain(&mut self.mass, &keep);
+        retain(&mut self.force, &keep);
+        retain(&mut self.stiffness, &keep);
+        retain(&mut self.p_this, &keep);
+        retain(&mut self.centre, &keep);
+        retain(&mut self.motion, &keep);
+        retain(&mut self.reach, &keep);
+        self.index.rebuild(&self.handles);
+        self.dropped_total += dropped;
+        dropped
+    }
+
+    /// One update after a Rapier step: gather the contact forces, run the coupled law on
+    /// every granule, rescale the colliders that changed.
+    pub fn update(&mut self, sets: RapierSets<'_>) -> Result<StepReport, PowderError> {
+        let RapierSets {
+            bodies,
+            colliders,
+            narrow_phase,
+            integration_parameters: params,
+        } = sets;
+        // One pass over the granule colliders: the refresh also finds removed ones, and
+        // dropping them keeps the survivors' refreshed entries (the vectors are retained).
+        let dropped = if self.refresh_reach(colliders) {
+            0
+        } else {
+            self.drop_removed(colliders)
+        };
+        let GatherOutput {
+            boundary,
+            max_overlap,
+            overlap_sum,
+            overlap_count,
+        } = gather(
+            &GatherContext {
+                granules: GranuleView {
+                    index: &self.index,
+                    mass: &self.mass,
+                    radius: &self.radius,
+                    centre: &self.centre,
+                    reach: &self.reach,
+                    skip: true,
+                },
+                narrow_phase,
+                colliders,
+                bodies,
+                params,
+                law_force: self.config.law_force,
+                relief_factor: self.config.relief_factor,
+            },
+            GranuleSums {
+                force: &mut self.force,
+                stiffness: &mut self.stiffness,
+                candidates: &mut self.candidates,
+            },
+        );
+        self.boundary = boundary;
+
+        let dt = params.dt as f64;
+        if !self.frozen && dt > 0.0 {
+            self.run_law(dt)?;
+        }
+        let resized = self.rescale(colliders, bodies);
+
+        let mean_overlap = if overlap_count > 0 {
+            overlap_sum / overlap_count as f64
+        } else {
+            0.0
+        };
+        let overlap_warning =
+            (max_overlap > self.config.max_overlap_warning).then_some(OverlapWarning {
+                max_overlap,
+                bound: self.config.max_overlap_warning,
+            });
+        self.last = StepReport {
+            granules: self.handles.len(),
+            dropped,
+            resized,
+            max_overlap,
+            mean_overlap,
+            overlap_warning,
+        };
+        Ok(self.last.clone())
+    }
+
+    /// [`PowderPipeline::update`] on a [`PhysicsWorld`].
+    pub fn update_world(&mut self, world: &mut PhysicsWorld) -> Result<StepReport, PowderError> {
+        self.update(RapierSets::from_world(world))
+    }
+
+    /// Step 1b: each granule's centre, the step's motion and its reach (see
+    /// [`contact_forces`]'s skip test). One pass over the granule colliders in registration
+    /// order. Returns whether every granule's collider is still in the set.
+    fn refresh_reach(&mut self, colliders: &ColliderSet) -> bool {
+        let mut all_present = true;
+        for i in 0..self.handles.len() {
+            let Some(co) = colliders.get(self.handles[i]) else {
+                all_present = false;
+                continue;
+            };
+            let c = co.position().translation.to_array();
+            let old = self.centre[i];
+            let moved =
+                ((c[0] - old[0]).powi(2) + (c[1] - old[1]).powi(2) + (c[2] - old[2]).powi(2))
+                    .sqrt();
+            // NaN (first update) compares false: such a granule is never skipped.
+            let moved = if moved >= 0.0 { moved } else { Real::INFINITY };
+            let recent = moved.max(self.motion[i]);
+            self.centre[i] = c;
+            self.motion[i] = moved;
+            self.reach[i] = match self.shape[i] {
+                ShapeKind::Ball => co.contact_skin() + 2.0 * recent,
+                ShapeKind::Scaled(_) => Real::INFINITY,
+            };
+        }
+        all_present
+    }
+
+    /// Step 3: the coupled law on every granule, in parallel above the threshold. The result
+    /// does not depend on the thread count: every granule is independent.
+    fn run_law(&mut self, dt: f64) -> Result<(), PowderError> {
+        let materials = &self.materials;
+        let (force, stiffness, radius, r0) = (&self.force, &self.stiffness, &self.radius, &self.r0);
+        let material_of = &self.material_of;
+        let scale = self.config.force_scale;
+        let return_mapping = self.config.return_mapping;
+        let work = |(i, (state, p_this)): (usize, (&mut GranuleState, &mut f64))| {
+            let entry = &materials[material_of[i] as usize];
+            let granule = ContactLoad {
+                force: force[i],
+                stiffness: stiffness[i],
+                radius: radius[i],
+                r0: r0[i],
+                modulus: scale * entry.material.youngs_modulus,
+                beta: entry.beta,
+            };
+            let p = if return_mapping {
+                granule.consistent_pressure(state, dt, &entry.params)
+            } else {
+                granule.pressure_at(radius[i])
+            };
+            state.step(p, dt, &entry.params)?;
+            *p_this = p;
+            Ok::<(), PowderError>(())
+        };
+        if self.handles.len() >= self.config.parallel_threshold {
+            self.state
+                .par_iter_mut()
+                .zip(self.p_this.par_iter_mut())
+                .enumerate()
+                .try_for_each(work)
+        } else {
+            self.state
+                .iter_mut()
+                .zip(self.p_this.iter_mut())
+                .enumerate()
+                .try_for_each(work)
+        }
+    }
+}

@@ -1,0 +1,110 @@
+//! The plugin's read-only queries: per granule, per boundary collider, for the whole set.
+
+use super::{GranuleInfo, MaterialId, PowderPipeline, StepReport, Totals};
+use crate::coupling::contact_forces::BoundaryForce;
+use crate::law::GranuleState;
+use crate::rapier::geometry::ColliderHandle;
+
+impl PowderPipeline {
+    /// Number of granules.
+    pub fn len(&self) -> usize {
+        self.handles.len()
+    }
+
+    /// Whether there are no granules.
+    pub fn is_empty(&self) -> bool {
+        self.handles.is_empty()
+    }
+
+    /// Granules dropped since the start because their collider was removed.
+    pub fn dropped_total(&self) -> usize {
+        self.dropped_total
+    }
+
+    /// The report of the last update.
+    pub fn last_report(&self) -> &StepReport {
+        &self.last
+    }
+
+    /// The granule index of a collider, if it is a granule.
+    pub fn index_of(&self, collider: ColliderHandle) -> Option<usize> {
+        self.index.get(collider)
+    }
+
+    /// The granule colliders, in registration order (the order of every per-granule query).
+    pub fn colliders(&self) -> &[ColliderHandle] {
+        &self.handles
+    }
+
+    /// One granule's figures, by index.
+    pub fn granule(&self, i: usize) -> Option<GranuleInfo> {
+        let state = self.state.get(i)?;
+        Some(GranuleInfo {
+            collider: self.handles[i],
+            material: MaterialId(self.material_of[i] as usize),
+            alpha: state.alpha(),
+            alpha_target: state.alpha_target(),
+            pressure: state.pressure(),
+            p_this: self.p_this[i],
+            initial_radius: self.r0[i],
+            radius: self.radius[i],
+            contact_force: self.force[i],
+            mass: self.mass[i],
+        })
+    }
+
+    /// Every granule's figures, in registration order.
+    pub fn granules(&self) -> impl Iterator<Item = GranuleInfo> + '_ {
+        (0..self.len()).filter_map(|i| self.granule(i))
+    }
+
+    /// The laws' states, in registration order.
+    pub fn states(&self) -> &[GranuleState] {
+        &self.state
+    }
+
+    /// The forces the granules exerted on non-granule colliders at the last update (walls,
+    /// punches), sorted by handle.
+    pub fn boundary_forces(&self) -> &[BoundaryForce] {
+        &self.boundary
+    }
+
+    /// The force the granules exerted on one non-granule collider at the last update, N.
+    pub fn force_on(&self, collider: ColliderHandle) -> [f64; 3] {
+        self.boundary
+            .iter()
+            .find(|b| b.collider == collider)
+            .map_or([0.0; 3], |b| b.force)
+    }
+
+    /// Whole-set figures.
+    pub fn totals(&self) -> Totals {
+        let mut t = Totals {
+            granules: self.len(),
+            mass: 0.0,
+            solid_volume: 0.0,
+            mean_alpha: 0.0,
+            min_alpha: f64::INFINITY,
+            max_alpha: f64::NEG_INFINITY,
+        };
+        let mut weighted = 0.0;
+        for i in 0..self.len() {
+            let m = self.mass[i];
+            let rho = self.materials[self.material_of[i] as usize]
+                .material
+                .solid_density;
+            let a = self.state[i].alpha();
+            t.mass += m;
+            t.solid_volume += m / rho;
+            weighted += m * a;
+            t.min_alpha = t.min_alpha.min(a);
+            t.max_alpha = t.max_alpha.max(a);
+        }
+        t.mean_alpha = if t.mass > 0.0 { weighted / t.mass } else { 0.0 };
+        if t.granules == 0 {
+            t.min_alpha = 0.0;
+            t.max_alpha = 0.0;
+        }
+        t
+    }
+}

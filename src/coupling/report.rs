@@ -1,0 +1,75 @@
+//! What the plugin reports: per step, per granule, for the whole set.
+
+use super::MaterialId;
+use crate::law::PressureVector;
+use crate::rapier::geometry::ColliderHandle;
+
+/// A warning about the run's numerical quality.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OverlapWarning {
+    /// The largest contact overlap relative to the granule radius this step.
+    pub max_overlap: f64,
+    /// The bound it exceeded ([`CouplingConfig::max_overlap_warning`](super::CouplingConfig::max_overlap_warning)).
+    pub bound: f64,
+}
+
+/// What one [`PowderPipeline::update`](super::PowderPipeline::update) did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StepReport {
+    /// Granules updated.
+    pub granules: usize,
+    /// Granules dropped because their collider left the Rapier world.
+    pub dropped: usize,
+    /// Colliders resized this step.
+    pub resized: usize,
+    /// Largest overlap of a granule contact relative to the (smaller) granule radius.
+    pub max_overlap: f64,
+    /// Mean overlap of the granule contacts relative to radius.
+    pub mean_overlap: f64,
+    /// Set when `max_overlap` exceeds the configured bound: the compact's geometry is then
+    /// dominated by contact softness (raise the contact frequency or lower `force_scale`).
+    pub overlap_warning: Option<OverlapWarning>,
+}
+
+/// Whole-set figures ([`PowderPipeline::totals`](super::PowderPipeline::totals)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Totals {
+    /// Number of granules.
+    pub granules: usize,
+    /// Total mass, kg.
+    pub mass: f64,
+    /// Total solid volume `sum m / rho_s`, m^3 (constant in time).
+    pub solid_volume: f64,
+    /// Mass-weighted mean alpha.
+    pub mean_alpha: f64,
+    /// Smallest alpha.
+    pub min_alpha: f64,
+    /// Largest alpha.
+    pub max_alpha: f64,
+}
+
+/// One granule's figures ([`PowderPipeline::granule`](super::PowderPipeline::granule)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GranuleInfo {
+    /// Its collider.
+    pub collider: ColliderHandle,
+    /// Its material.
+    pub material: MaterialId,
+    /// Relative density.
+    pub alpha: f64,
+    /// Target alpha.
+    pub alpha_target: f64,
+    /// Pressure vector (dimensionless).
+    pub pressure: PressureVector,
+    /// The instantaneous pressure the law was last fed (dimensionless).
+    pub p_this: f64,
+    /// Radius at registration, m (equal-volume sphere radius for non-ball shapes).
+    pub initial_radius: f64,
+    /// Current effective radius of the collider, m.
+    pub radius: f64,
+    /// Sum of the normal contact forces gathered last update, N (simulated, not divided by
+    /// the force scale).
+    pub contact_force: f64,
+    /// Mass, kg (fixed at registration).
+    pub mass: f64,
+}
