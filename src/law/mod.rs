@@ -133,7 +133,7 @@ use crate::error::PowderError;
 pub struct PressureVector {
     /// Sliding average `p` of the instantaneous pressure (component 1).
     pub average: f64,
-    /// Pressure `pl` at which the granule now sits on its elastic branch (component 2).
+    /// Pressure `pl` at which the granule sits on its elastic branch (component 2).
     pub max_lower: f64,
     /// All-time maximum `pm` of `average`, the yield state (component 3).
     pub max: f64,
