@@ -13,7 +13,7 @@
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`law`] | the per-granule compaction law in pure `f64` maths, no Rapier types |
+//! | [`law`] | the per-granule compaction law and its specification, in pure `f64` maths, no Rapier types |
 //! | [`config`] | [`Material`] and [`Settings`], RON loading, the command-line parser, validation |
 //! | [`error`] | [`PowderError`], the one structured error type |
 //! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
