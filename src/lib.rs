@@ -13,11 +13,11 @@
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`law`] | the per-granule compaction law in pure `f64` maths, no Rapier types |
+//! | [`law`] | the per-granule compaction law and its specification, in pure `f64` maths, no Rapier types |
 //! | [`config`] | [`Material`] and [`Settings`], RON loading, the command-line parser, validation |
 //! | [`error`] | [`PowderError`], the one structured error type |
-//! | [`pressure`] | contact manifolds in, per-granule normal-force sums out |
 //! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
+//! | [`coupling::contact_forces`] | the gather: contact manifolds in, per-granule normal-force sums out |
 //! | [`scene`] | ready-made test scenes (a square die bed) and a world tuned for compaction |
 //! | [`curve`] | [`curve::CompactionCurve`]: held points, density at a pressure, pressure at a density, Heckel and Kawakita fits |
 //! | [`press`] | the cylindrical punch press: scene, phases, measurements |
@@ -59,19 +59,21 @@ pub mod curve;
 pub mod error;
 pub mod law;
 pub mod press;
-pub mod pressure;
+/// The old path of [`coupling::contact_forces`].
+#[doc(hidden)]
+pub use coupling::contact_forces as pressure;
 #[cfg(feature = "report")]
 pub mod report;
 pub mod scene;
 
 pub use config::{Hardening, Material, Settings};
+pub use coupling::LawForce;
 pub use coupling::{
     CouplingConfig, GranuleInfo, MaterialId, PowderPipeline, RadiusMapping, RapierSets, StepReport,
     Totals,
 };
 pub use error::{FixCommandError, PowderError};
 pub use law::{GranuleState, LawParams, PressureVector};
-pub use pressure::LawForce;
 
 #[cfg(not(any(feature = "f32", feature = "f64")))]
 compile_error!("rapier-powder needs Rapier's precision: the `f32` feature (default) or `f64`");
@@ -90,12 +92,12 @@ pub use rapier3d_f64 as rapier;
 /// The names most programs need.
 pub mod prelude {
     pub use crate::config::{Hardening, Material, Settings};
+    pub use crate::coupling::LawForce;
     pub use crate::coupling::{
         CouplingConfig, MaterialId, PowderPipeline, RadiusMapping, RapierSets,
     };
     pub use crate::error::PowderError;
     pub use crate::law::{GranuleState, LawParams, PressureVector};
-    pub use crate::pressure::LawForce;
 }
 
 /// The README's examples, compiled and run by `cargo test --doc`.
