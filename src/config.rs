@@ -10,6 +10,8 @@
 //! same way: [`Settings::validate`] and [`Material::validate`] return the first field that is
 //! out of range as a [`PowderError`] naming the field, the value and the allowed range.
 
+use std::borrow::Cow;
+use std::ops::{Bound, RangeBounds};
 use std::path::Path;
 
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
@@ -310,10 +312,13 @@ impl Material {
     /// Checks every field against the range the model with these `settings` needs; the
     /// first one out of range, or missing, is the error.
     pub fn validate(&self, settings: &Settings) -> Result<(), PowderError> {
-        let a = self.alpha_min;
-        if !(a > 0.0 && a < 1.0) {
-            return Err(out_of_range("material.alpha_min", a, "(0, 1)"));
-        }
+        let open = |lo: f64| (Bound::Excluded(lo), Bound::Unbounded);
+        in_range(
+            "material.alpha_min",
+            self.alpha_min,
+            (Bound::Excluded(0.0), Bound::Excluded(1.0)),
+            "",
+        )?;
         non_negative("material.compressibility", self.compressibility)?;
         if let Some(d) = self.dilatability {
             non_negative("material.dilatability", d)?;
@@ -340,9 +345,7 @@ impl Material {
                 // c0 (1 - h omega^k) turns negative for omega near 1 when h > 1; c0^(1 - h
                 // omega) leaves the range between c0 and 1 (and 0^x blows up) when h > 1.
                 Hardening::Base | Hardening::Exponent => {
-                    if !(h.is_finite() && (0.0..=1.0).contains(&h)) {
-                        return Err(out_of_range("material.hardening", h, "[0, 1]"));
-                    }
+                    in_range("material.hardening", h, 0.0..=1.0, "")?
                 }
                 _ => non_negative("material.hardening", h)?,
             }
@@ -353,25 +356,21 @@ impl Material {
                         because: format!("{} and non_linear is yes", because()),
                     });
                 };
-                if !(n.is_finite() && n > 0.0) {
-                    return Err(out_of_range("material.compression_exponent", n, "(0, inf)"));
-                }
+                positive("material.compression_exponent", n)?;
             }
         }
-        if !(self.youngs_modulus.is_finite() && self.youngs_modulus > 0.0) {
-            return Err(out_of_range(
-                "material.youngs_modulus",
-                self.youngs_modulus,
-                "(0, inf) Pa",
-            ));
-        }
-        if !(self.solid_density.is_finite() && self.solid_density > 0.0) {
-            return Err(out_of_range(
-                "material.solid_density",
-                self.solid_density,
-                "(0, inf) kg/m^3",
-            ));
-        }
+        in_range(
+            "material.youngs_modulus",
+            self.youngs_modulus,
+            open(0.0),
+            " Pa",
+        )?;
+        in_range(
+            "material.solid_density",
+            self.solid_density,
+            open(0.0),
+            " kg/m^3",
+        )?;
         Ok(())
     }
 
@@ -388,9 +387,9 @@ impl Material {
 
 /// The [`PowderError::OutOfRange`] of one field.
 pub(crate) fn out_of_range(
-    field: impl Into<std::borrow::Cow<'static, str>>,
+    field: impl Into<Cow<'static, str>>,
     value: f64,
-    allowed: impl Into<std::borrow::Cow<'static, str>>,
+    allowed: impl Into<Cow<'static, str>>,
 ) -> PowderError {
     PowderError::OutOfRange {
         field: field.into(),
@@ -399,21 +398,77 @@ pub(crate) fn out_of_range(
     }
 }
 
-/// `value` finite and `>= 0`, or the field's error.
-pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<(), PowderError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(out_of_range(field, value, "[0, inf)"))
+/// `value` finite and in `range`, or the field's error, whose allowed range reads like
+/// `(0, 1]` followed by `unit` (`""` for a dimensionless value, `" s"` for a time).
+pub(crate) fn in_range(
+    field: impl Into<Cow<'static, str>>,
+    value: f64,
+    range: impl RangeBounds<f64>,
+    unit: &str,
+) -> Result<(), PowderError> {
+    if value.is_finite() && range.contains(&value) {
+        return Ok(());
     }
+    let start = match range.start_bound() {
+        Bound::Included(x) => format!("[{}", short(*x)),
+        Bound::Excluded(x) => format!("({}", short(*x)),
+        Bound::Unbounded => "(-inf".to_string(),
+    };
+    let end = match range.end_bound() {
+        Bound::Included(x) => format!("{}]", short(*x)),
+        Bound::Excluded(x) => format!("{})", short(*x)),
+        Bound::Unbounded => "inf)".to_string(),
+    };
+    Err(out_of_range(field, value, format!("{start}, {end}{unit}")))
 }
 
-/// `value` finite and `> 0`, or the field's error.
-pub(crate) fn positive(field: &'static str, value: f64) -> Result<(), PowderError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
+/// A count in `range`, or the field's error (allowed range `[lo, hi]` or `[lo, inf)`).
+pub(crate) fn count_in_range(
+    field: impl Into<Cow<'static, str>>,
+    count: usize,
+    range: impl RangeBounds<usize>,
+) -> Result<(), PowderError> {
+    if range.contains(&count) {
+        return Ok(());
+    }
+    let start = match range.start_bound() {
+        Bound::Included(n) => *n,
+        Bound::Excluded(n) => n + 1,
+        Bound::Unbounded => 0,
+    };
+    let end = match range.end_bound() {
+        Bound::Included(n) => format!("{n}]"),
+        Bound::Excluded(n) => format!("{}]", n.saturating_sub(1)),
+        Bound::Unbounded => "inf)".to_string(),
+    };
+    Err(out_of_range(
+        field,
+        count as f64,
+        format!("[{start}, {end}"),
+    ))
+}
+
+/// `value` finite and `>= 0`, or the field's error (allowed `[0, inf)`).
+pub(crate) fn non_negative(
+    field: impl Into<Cow<'static, str>>,
+    value: f64,
+) -> Result<(), PowderError> {
+    in_range(field, value, 0.0.., "")
+}
+
+/// `value` finite and `> 0`, or the field's error (allowed `(0, inf)`).
+pub(crate) fn positive(field: impl Into<Cow<'static, str>>, value: f64) -> Result<(), PowderError> {
+    in_range(field, value, (Bound::Excluded(0.0), Bound::Unbounded), "")
+}
+
+/// An interval's end as the shorter of its plain and its exponent form (`0.5`, `1e-7`).
+fn short(x: f64) -> String {
+    let plain = format!("{x}");
+    let exponent = format!("{x:e}");
+    if exponent.len() < plain.len() {
+        exponent
     } else {
-        Err(out_of_range(field, value, "(0, inf)"))
+        plain
     }
 }
 

@@ -60,6 +60,7 @@ pub mod press;
 pub mod pressure;
 #[cfg(feature = "report")]
 pub mod report;
+mod rng;
 pub mod scene;
 
 pub use config::{Hardening, Material, Settings};

@@ -8,6 +8,7 @@ use crate::rapier::prelude::*;
 
 use crate::coupling::{MaterialId, PowderPipeline};
 use crate::error::PowderError;
+use crate::rng::SplitMix;
 
 /// A square die bed: `n_side x n_side x layers` balls of radius `radius_m`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -114,13 +115,8 @@ impl BoxBed {
         let pitch = 1.02 * r;
         let half = self.n_side as Real * pitch;
         let floor = square_tube(world, half, 2.0 * r * (self.layers as Real + 4.0));
-        let mut seed = self.seed;
-        let mut jitter = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 33) as Real / (1u64 << 31) as Real - 0.5) * 0.1 * r
-        };
+        let mut rng = SplitMix::new(self.seed);
+        let mut jitter = || (rng.next_f64() as Real - 0.5) * 0.1 * r;
         let lattice = |i: usize| -half + pitch * (1.0 + 2.0 * i as Real);
         for l in 0..self.layers {
             for i in 0..self.n_side {
@@ -183,10 +179,17 @@ pub fn compaction_world(
         ..PhysicsWorld::default()
     };
     w.integration_parameters.dt = dt_s;
-    w.integration_parameters.contact_softness = SpringCoefficients::new(frequency_hz, 1.0);
-    w.integration_parameters.static_contact_softness =
-        SpringCoefficients::new(2.0 * frequency_hz, 1.0);
+    set_contact_frequency(&mut w.integration_parameters, frequency_hz as f64, 1.0);
     w.integration_parameters.normalized_max_corrective_velocity = 1000.0;
     w.integration_parameters.length_unit = length_unit_m;
     w
+}
+
+/// Rapier's contact softness: springs of natural frequency `hz` with `damping_ratio` for
+/// contacts between dynamic bodies, and of `2 hz` against fixed and kinematic ones (walls,
+/// dies, punches), whose side of the contact does not move.
+pub fn set_contact_frequency(params: &mut IntegrationParameters, hz: f64, damping_ratio: f64) {
+    params.contact_softness = SpringCoefficients::new(hz as Real, damping_ratio as Real);
+    params.static_contact_softness =
+        SpringCoefficients::new(2.0 * hz as Real, damping_ratio as Real);
 }

@@ -1,0 +1,81 @@
+//! The punch press: one tablet compacted in a cylindrical die, phase by phase.
+//!
+//! # The scene
+//!
+//! The die axis is `y`. A lower punch (kinematic cylinder, top face at `y = 0`) closes the
+//! bore from below, the die wall is a ring of overlapping fixed staves whose flat faces lie at
+//! the bore radius `R` (a regular polygon of `wall_segments` sides, thick enough that no
+//! granule catches on or leaks between staves), and an upper punch comes down from above.
+//! Granules (balls, radii from the scene's size distribution) are placed at random without
+//! overlap in a tall column and settled under real gravity with the law frozen. With a feed
+//! frame ([`DieConfig::feed_frame_mm`]) the wall stands die + frame high while they settle and
+//! is cut to the die's height before compression, as a press fills its die from a feed frame
+//! and compacts near the die's top: the tablet is then pushed out over the die's height, not
+//! the loose column's. [`PressConfig::default()`] is the default scene,
+//! `assets/punch_press.ron`.
+//!
+//! # Phases
+//!
+//! | phase | what happens | ends when |
+//! |---|---|---|
+//! | fill | granules placed and settled, law frozen, real gravity, contacts at `fill_contact_frequency_hz`; then the feed frame goes | the rms granule speed is below 1% of `sqrt(g r)`, or `settle_steps` |
+//! | compression | stop-and-go: the upper punch (at a speed, or at a strain rate: speed = rate x height) advances by `increment_strain` of the height (or `increment_heckel` along `ln(1 / (1 - D))` where that is more), accelerating over `accel_steps`, decelerates to rest over `decel_steps`, holds, records a converged point (or a dynamic punch follows a pressure ramp); gravity scaled by `s` | a converged point reaches the target pressure or density (the last increment is shortened to end on it: see [`TARGET_PRESSURE_AIM`]) |
+//! | dwell | upper punch held | `dwell_steps` |
+//! | unloading | upper punch retracts | it has left the compact |
+//! | ejection | lower punch starts from rest over `ejection_accel_steps` and pushes the tablet up and out, at `ejection_dt_s` when set, the granules damped by `ejection_damping_per_s` | the tablet's bottom is above the die |
+//!
+//! # Units and scaling
+//!
+//! Inputs are in the units their names say (mm, mm/s, MPa). Internally lengths are metres and
+//! Rapier's `length_unit` is the mean granule diameter. The simulation runs at the numerical
+//! stiffness scale `s = force_scale`: simulated forces are `s` times the physical ones, every
+//! force this module reports is physical (`F_sim / s`), and gravity during compaction is
+//! scaled by `s` so that the bed's weight keeps its physical proportion to the punch load.
+//!
+//! # What is measured
+//!
+//! | quantity | formula |
+//! |---|---|
+//! | punch pressure | `F_upper / A`, `A = N R^2 tan(pi / N)` (the polygon bore) |
+//! | compact height | upper punch face - lower punch face (after unloading: the highest granule top) |
+//! | relative density | `D = sum(m_i / rho_s) / (A h)` |
+//! | radial die-wall force | `sum_staves F . e_r` |
+//! | radial die-wall pressure | radial force / (perimeter of the bore x compact height) |
+//! | wall friction load | `sum_staves F_y` |
+//! | residual radial die-wall force | the radial force at the end of unloading |
+//! | ejection force | the largest upward wall friction load, `-sum_staves F_y`, while the tablet is pushed out |
+//!
+//! The stress ratio `sigma_radial / sigma_axial` compares with the 0.3-0.5 measured for MCC.
+//!
+//! This model's compact keeps no residual radial stress after unloading: its granules have
+//! no cohesion and Rapier's friction no tangential spring, so the compact relaxes onto the
+//! retracting punch. The ejection force is then the wall's friction on the tablet's
+//! acceleration over `ejection_accel_steps`, an inertial load that vanishes as the ramp
+//! lengthens: read it as this model's lack of residual stress, not as a prediction of a
+//! press's. `docs/press.md` gives the measurements behind the defaults.
+//!
+//! # Files
+//!
+//! | file | what it holds |
+//! |---|---|
+//! | `config.rs` | the configuration schema, its defaults, [`PressConfig::from_ron_file`] |
+//! | `validate.rs` | [`PressConfig::validate`], one check per section |
+//! | `scaling.rs` | the radii, the force scale, the studies' scalings |
+//! | `build.rs` | the die, the punches, the placement of the fill, [`Press::new`] |
+//! | `phases.rs` | [`Press::run`], one function per phase |
+//! | `record.rs` | [`Phase`], [`PressRow`], [`PressOutcome`], the measurements |
+
+mod build;
+mod config;
+mod phases;
+mod record;
+mod scaling;
+mod validate;
+
+pub use build::Press;
+pub use config::{
+    CompressionConfig, DieConfig, FrictionConfig, GranuleConfig, Loading, NumericsConfig,
+    PhasesConfig, PressConfig, SizeDistribution,
+};
+pub use phases::TARGET_PRESSURE_AIM;
+pub use record::{Phase, PressOutcome, PressRow};

@@ -1,0 +1,242 @@
+//! What the press records: the [`Phase`], one [`PressRow`] of measurements per recorded step,
+//! and the [`PressOutcome`] of a finished run.
+
+use std::f64::consts::PI;
+
+use serde::{Deserialize, Serialize};
+
+use super::build::Press;
+
+/// The phase a row was recorded in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// Fill and settle.
+    Fill,
+    /// Compression.
+    Compression,
+    /// Dwell.
+    Dwell,
+    /// Unloading.
+    Unloading,
+    /// Ejection.
+    Ejection,
+}
+
+/// One row of `compaction.csv`. Forces are physical (N), pressures MPa, lengths mm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PressRow {
+    /// Step number since the start.
+    pub step: usize,
+    /// Simulated time since the start of compression, s, each step at its phase's time step
+    /// (the fill's rows count from the start of the fill).
+    pub time_s: f64,
+    /// Phase.
+    pub phase: Phase,
+    /// True for rows recorded with the punch at rest after a hold (converged points); false
+    /// for rows recorded while the punch moves.
+    pub converged: bool,
+    /// Upper punch face height above the lower punch's initial face, mm.
+    pub upper_punch_mm: f64,
+    /// Lower punch face height, mm.
+    pub lower_punch_mm: f64,
+    /// Force the granules exert on the upper punch (downward reaction, positive), N.
+    pub upper_force_n: f64,
+    /// Force the granules exert on the lower punch (positive pushing it down), N.
+    pub lower_force_n: f64,
+    /// Upper punch pressure, MPa.
+    pub punch_pressure_mpa: f64,
+    /// Radial force on the die wall, N.
+    pub radial_wall_force_n: f64,
+    /// Radial die-wall pressure, MPa.
+    pub radial_wall_pressure_mpa: f64,
+    /// Axial friction load on the die wall (positive downward, upper - lower), N.
+    pub wall_friction_n: f64,
+    /// Compact height, mm.
+    pub compact_height_mm: f64,
+    /// Compact relative density (solid volume over the volume between the punches).
+    pub relative_density: f64,
+    /// Mass-weighted mean alpha.
+    pub mean_alpha: f64,
+    /// Smallest alpha.
+    pub min_alpha: f64,
+    /// Largest alpha.
+    pub max_alpha: f64,
+    /// Largest overlap relative to radius.
+    pub max_overlap: f64,
+    /// Mean overlap relative to radius.
+    pub mean_overlap: f64,
+    /// Granules inside the die.
+    pub granules_in_die: usize,
+}
+
+/// What a finished run measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PressOutcome {
+    /// Relative density after settling.
+    pub fill_relative_density: f64,
+    /// Largest relative density in the die (under load).
+    pub max_relative_density: f64,
+    /// Largest upper punch pressure of the converged points (punch at rest), MPa.
+    pub max_punch_pressure_mpa: f64,
+    /// Relative density at the end of the dwell (or compression).
+    pub final_relative_density: f64,
+    /// Compact height at the end of the dwell, mm.
+    pub min_compact_height_mm: f64,
+    /// Compact height after unloading, mm.
+    pub unloaded_compact_height_mm: Option<f64>,
+    /// In-die elastic recovery, % of the height under load, both measured at the 95th
+    /// percentile of the granule tops (robust to a loose granule on top), the unloaded one
+    /// once the compact has stopped pushing the retracted punch for 200 steps (the compact
+    /// regrows more slowly than the punch retracts, so the punch loses it early).
+    pub elastic_recovery_percent: Option<f64>,
+    /// Largest ejection force, N: the die wall's friction load while the tablet is pushed out
+    /// (the punch force minus the contacts' dashpot and the tablet's inertia). It is the
+    /// wall's friction on what stress the tablet keeps against it
+    /// (`residual_radial_wall_force_n`) and on what the punch's acceleration and the
+    /// ejection's damping add (`phases.ejection_accel_steps`,
+    /// `numerics.ejection_damping_per_s`).
+    pub ejection_force_n: Option<f64>,
+    /// Radial force the unloaded tablet still exerts on the die wall, N (the end of
+    /// unloading, when the upper punch has left it): the stress the wall's friction can act
+    /// on during the ejection.
+    pub residual_radial_wall_force_n: Option<f64>,
+    /// Radial-to-axial die-wall stress ratio at the largest pressure.
+    pub stress_ratio_at_max: f64,
+    /// Largest overlap relative to radius during compression and dwell.
+    pub max_overlap: f64,
+    /// Mean overlap at the largest pressure.
+    pub mean_overlap_at_max: f64,
+    /// Granules at the start and at the end.
+    pub granules: (usize, usize),
+    /// Total steps.
+    pub steps: usize,
+    /// The force scale used.
+    pub force_scale: f64,
+}
+
+impl Press {
+    /// The top of the highest granule inside the bore, m.
+    pub(super) fn bed_top(&self) -> f64 {
+        self.granule_tops().last().copied().unwrap_or(self.lower_y)
+    }
+
+    /// The granule tops `y + r`, sorted, m.
+    pub(super) fn granule_tops(&self) -> Vec<f64> {
+        let mut tops: Vec<f64> = self
+            .powder
+            .colliders()
+            .iter()
+            .zip(self.powder.granules())
+            .map(|(&c, g)| self.world.colliders[c].translation().y as f64 + g.radius)
+            .collect();
+        tops.sort_by(f64::total_cmp);
+        tops
+    }
+
+    /// A compact height robust to a loose granule on top: the 95th percentile of the granule
+    /// tops above the lower punch, m (used for the elastic recovery, under load and after).
+    pub(super) fn robust_height(&self) -> f64 {
+        let tops = self.granule_tops();
+        let k = ((tops.len() as f64 - 1.0) * 0.95).round() as usize;
+        tops.get(k).map_or(0.0, |t| t - self.lower_y)
+    }
+
+    /// The current measurements as a row (the module docs' table of what is measured).
+    pub(super) fn measure(&self, phase: Phase, converged: bool) -> PressRow {
+        // While filling, gravity is real and the forces physical; afterwards they are scaled.
+        let s = if phase == Phase::Fill {
+            1.0
+        } else {
+            self.scale
+        };
+        let up = self.powder.force_on(self.parts.upper);
+        let low = self.powder.force_on(self.parts.lower);
+        let mut radial = 0.0;
+        let mut wall_axial = 0.0;
+        for (_, h, [c, sn]) in &self.parts.staves {
+            let f = self.powder.force_on(*h);
+            radial += f[0] * c + f[2] * sn;
+            wall_axial += -f[1];
+        }
+        let upper_force = up[1] / s;
+        let lower_force = -low[1] / s;
+        let height = match phase {
+            Phase::Unloading | Phase::Ejection if upper_force <= 0.0 => {
+                self.bed_top() - self.lower_y
+            }
+            _ => self.upper_y - self.lower_y,
+        };
+        let t = self.powder.totals();
+        let in_die = self
+            .powder
+            .colliders()
+            .iter()
+            .filter(|&&c| {
+                let p = self.world.colliders[c].translation();
+                let rr = (p.x as f64).hypot(p.z as f64);
+                rr < self.bore_radius
+                    && (p.y as f64) > self.lower_y - 1e-9
+                    && (p.y as f64) < self.wall_top
+            })
+            .count();
+        let perimeter = 2.0
+            * self.config.die.wall_segments as f64
+            * self.bore_radius
+            * (PI / self.config.die.wall_segments as f64).tan();
+        PressRow {
+            step: self.step,
+            time_s: self.clock_s - self.compression_clock_s,
+            phase,
+            converged,
+            upper_punch_mm: 1e3 * self.upper_y,
+            lower_punch_mm: 1e3 * self.lower_y,
+            upper_force_n: upper_force,
+            lower_force_n: lower_force,
+            punch_pressure_mpa: upper_force / self.bore_area * 1e-6,
+            radial_wall_force_n: radial / s,
+            radial_wall_pressure_mpa: if height > 0.0 {
+                radial / s / (perimeter * height) * 1e-6
+            } else {
+                0.0
+            },
+            wall_friction_n: wall_axial / s,
+            compact_height_mm: 1e3 * height,
+            relative_density: if height > 0.0 {
+                self.solid_volume / (self.bore_area * height)
+            } else {
+                0.0
+            },
+            mean_alpha: t.mean_alpha,
+            min_alpha: t.min_alpha,
+            max_alpha: t.max_alpha,
+            max_overlap: self.last_overlap.0,
+            mean_overlap: self.last_overlap.1,
+            granules_in_die: in_die,
+        }
+    }
+
+    /// Records the current row every `record_every` steps, or now when `force`.
+    pub(super) fn record(&mut self, phase: Phase, converged: bool, force: bool) {
+        if force || self.step.is_multiple_of(self.config.record_every) {
+            let row = self.measure(phase, converged);
+            self.rows.push(row);
+        }
+    }
+
+    /// Positions, radii, alpha and pressure of every granule (for VTK snapshots).
+    pub fn granule_snapshot(&self) -> (Vec<[f64; 3]>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut pos = Vec::with_capacity(self.powder.len());
+        let mut rad = Vec::with_capacity(self.powder.len());
+        let mut alpha = Vec::with_capacity(self.powder.len());
+        let mut p = Vec::with_capacity(self.powder.len());
+        for (g, &c) in self.powder.granules().zip(self.powder.colliders()) {
+            let t = self.world.colliders[c].translation();
+            pos.push([t.x as f64, t.y as f64, t.z as f64]);
+            rad.push(g.radius);
+            alpha.push(g.alpha);
+            p.push(g.pressure.average);
+        }
+        (pos, rad, alpha, p)
+    }
+}

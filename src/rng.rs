@@ -1,0 +1,23 @@
+//! The crate's one random generator, so that placements repeat exactly on any machine.
+
+/// SplitMix64 (Steele, Lea and Flood 2014): a 64-bit state advanced by a constant, its
+/// output mixed by two multiply-xorshift rounds.
+#[derive(Debug, Clone)]
+pub(crate) struct SplitMix(u64);
+
+impl SplitMix {
+    /// The generator started from `seed`.
+    pub(crate) fn new(seed: u64) -> SplitMix {
+        SplitMix(seed)
+    }
+
+    /// The next value, uniform in [0, 1) (53 bits).
+    pub(crate) fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
