@@ -1,7 +1,7 @@
 //! The crate's one random generator, so that placements repeat exactly on any machine.
 
 /// SplitMix64 (Steele, Lea and Flood 2014): a 64-bit state advanced by a constant, its
-/// output mixed by two multiply-xorshift rounds.
+/// output mixed by two multiply-xorshift steps.
 #[derive(Debug, Clone)]
 pub(crate) struct SplitMix(u64);
 

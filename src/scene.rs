@@ -163,7 +163,7 @@ impl BoxBed {
 }
 
 /// A world tuned for compaction: contact springs of `frequency_hz` with damping ratio 1
-/// (twice the frequency against fixed bodies), the corrective-velocity cap raised to 1000
+/// (twice the frequency against fixed bodies, [`set_contact_frequency`]), the corrective-velocity cap raised to 1000
 /// (the default lets loaded contacts creep), gravity `gravity_m_per_s2` along -y, and
 /// Rapier's `length_unit` set to `length_unit_m` (use the granule diameter: Rapier's
 /// prediction distance, slop and recycling distance scale with it, and at the default 1 m a

@@ -216,7 +216,7 @@ impl Press {
         }
     }
 
-    /// Records the current row every `record_every` steps, or now when `force`.
+    /// Records the current row every `record_every` steps, or at once when `force`.
     pub(super) fn record(&mut self, phase: Phase, converged: bool, force: bool) {
         if force || self.step.is_multiple_of(self.config.record_every) {
             let row = self.measure(phase, converged);

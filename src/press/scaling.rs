@@ -75,7 +75,7 @@ impl PressConfig {
         }
     }
 
-    /// Contact stiffness times `k` at the force scale in effect now: the natural frequency
+    /// Contact stiffness times `k` at the current force scale: the natural frequency
     /// times `sqrt k`, and `coupling.force_scale` pinned to [`force_scale`](Self::force_scale)
     /// so that it does not follow the frequency. With `scale_dt` the time step is divided by
     /// `sqrt k` too, so a substep resolves the stiffer spring as it did the old one
