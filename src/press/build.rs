@@ -394,4 +394,48 @@ impl Press {
             }
         }
     }
+
+    /// The upper punch face height, m (from its body).
+    pub(super) fn upper_face(&self) -> f64 {
+        let half = self.world.colliders[self.parts.upper]
+            .shape()
+            .as_cylinder()
+            .map_or(0.0, |c| c.half_height) as f64;
+        self.world.bodies[self.parts.upper_body].translation().y as f64 - half
+    }
+
+    /// The upper punch made dynamic for force loading: its mass that of the granules, and a
+    /// drag (linear damping) that holds it to a terminal speed of two bed heights per ramp
+    /// under the target force, so it presses the bed quasi-statically instead of striking
+    /// it (the forces are scaled by `s`, the punch's inertia is not). The drag vanishes at
+    /// rest, so a held punch carries exactly the applied force.
+    pub(super) fn make_upper_dynamic(&mut self, target_pressure_mpa: f64, ramp_s: f64) {
+        let m = self.powder.totals().mass;
+        let f = target_pressure_mpa * 1e6 * self.bore_area * self.scale;
+        let height = (self.upper_y - self.lower_y).max(1e-9);
+        let terminal = 2.0 * height / ramp_s.max(self.config.numerics.dt_s);
+        let damping = f / (m * terminal);
+        let b = &mut self.world.bodies[self.parts.upper_body];
+        b.set_body_type(RigidBodyType::Dynamic, true);
+        b.set_gravity_scale(0.0, true);
+        b.set_enabled_rotations(false, false, false, true);
+        b.set_enabled_translations(false, true, false, true);
+        b.set_additional_mass(m as Real, true);
+        b.set_linear_damping(damping as Real);
+    }
+
+    /// The upper punch made kinematic again where it stands.
+    pub(super) fn make_upper_kinematic(&mut self) {
+        self.upper_y = self.upper_face();
+        let b = &mut self.world.bodies[self.parts.upper_body];
+        b.set_body_type(RigidBodyType::KinematicPositionBased, true);
+    }
+
+    /// Sets the force on the dynamic upper punch for a punch pressure, MPa.
+    pub(super) fn push_upper(&mut self, pressure_mpa: f64) {
+        let f = pressure_mpa * 1e6 * self.bore_area * self.scale;
+        let b = &mut self.world.bodies[self.parts.upper_body];
+        b.reset_forces(true);
+        b.add_force(Vector::new(0.0, -f as Real, 0.0), true);
+    }
 }
