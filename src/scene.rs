@@ -8,7 +8,7 @@ use crate::rapier::prelude::*;
 
 use crate::coupling::{MaterialId, PowderPipeline};
 use crate::error::PowderError;
-use crate::rng::SplitMix;
+use crate::rng::Lcg;
 
 /// A square die bed: `n_side x n_side x layers` balls of radius `radius_m`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -115,7 +115,7 @@ impl BoxBed {
         let pitch = 1.02 * r;
         let half = self.n_side as Real * pitch;
         let floor = square_tube(world, half, 2.0 * r * (self.layers as Real + 4.0));
-        let mut rng = SplitMix::new(self.seed);
+        let mut rng = Lcg::new(self.seed);
         let mut jitter = || (rng.next_f64() as Real - 0.5) * 0.1 * r;
         let lattice = |i: usize| -half + pitch * (1.0 + 2.0 * i as Real);
         for l in 0..self.layers {
