@@ -64,6 +64,7 @@ pub mod press;
 pub use coupling::contact_forces as pressure;
 #[cfg(feature = "report")]
 pub mod report;
+mod rng;
 pub mod scene;
 
 pub use config::{Hardening, Material, Settings};
