@@ -1,8 +1,8 @@
 //! What each optional feature of the model costs: the law alone, the coupled law, and the
 //! plugin's update, with every option off against each option on by itself.
 //!
-//! Run `cargo bench --bench features` (about 90 s on the 2-core machine, build excluded); the
-//! table at the end goes to stderr. `FEATURES_BENCH_PARTS=law` or `plugin` selects a part.
+//! Run `cargo bench --bench features` (its run time and a table it printed:
+//! `docs/performance.md`); the table at the end goes to stderr. `FEATURES_BENCH_PARTS=law` or `plugin` selects a part.
 //! Without `--bench` (`cargo test --benches`) every variant runs once on a tiny input.
 //!
 //! "All off" is `use_hardening no`, `elastic_dilation no`, `alpha_relaxation_time 0`,
@@ -27,7 +27,7 @@
 //! granule's shrink has relieved (the jitter is on the force), through the plugin's own return
 //! mapping ([`ContactLoad::consistent_pressure`]).
 //!
-//! The plugin scene is `benches/plugin.rs`'s 1,000-granule bed (`compaction_world(5e-4,
+//! The plugin scene is the 1,000-granule bed of `benches/common` (`compaction_world(5e-4,
 //! 400.0, 0.0, 0.02)`, kinematic punch at 0.002 radius per step, serial): each variant builds
 //! its own bed, presses until the floor carries the load and 20 steps more, then times about
 //! 100 further steps of the same press (`update_world` only, not Rapier's step). The beds
@@ -40,41 +40,30 @@
 //! The law blocks end with all off once more, to show drift (other load on the machine).
 #![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 
+mod common;
+
 use std::hint::black_box;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, SamplingMode, criterion_group, criterion_main};
 use rapier_powder::coupling::{ContactLoad, effective_radius};
-use rapier_powder::rapier::prelude::*;
-use rapier_powder::scene::{BoxBed, BoxBedHandles, compaction_world};
 use rapier_powder::{
-    CouplingConfig, GranuleState, Hardening, LawParams, Material, PowderPipeline, RadiusMapping,
-    Settings,
+    CouplingConfig, GranuleState, Hardening, LawParams, Material, RadiusMapping, Settings,
 };
+
+use common::{Press, R, Size, Timed, bench_mode};
 
 /// Time step, s (the plugin scene's).
 const DT: f64 = 5e-4;
-/// Granule radius, m.
-const R: Real = 0.01;
 /// The numerical modulus `s Y`, Pa (`force_scale` 1e-4 of 8 GPa).
 const MODULUS: f64 = 1e-4 * 8e9;
 /// Peak dimensionless pressure of the path.
 const P_PEAK: f64 = 0.005;
 /// Relief stiffness of a granule, N/m (a per-granule factor in [0.75, 1.25] applies).
 const STIFFNESS: f64 = 1.2e5;
-/// Plugin scene: punch travel per step.
-const SPEED: Real = 0.002 * R;
-/// Plugin scene: floor force taken for a bed jammed from punch to floor, N.
-const JAM_FORCE: f64 = 0.5;
-
-/// `cargo bench` passes `--bench`; `cargo test --benches` does not.
-fn bench_mode() -> bool {
-    std::env::args().any(|a| a == "--bench")
-}
-
 fn part_selected(part: &str) -> bool {
-    std::env::var("FEATURES_BENCH_PARTS").map_or(true, |p| p.split(',').any(|q| q.trim() == part))
+    common::part_selected("FEATURES_BENCH_PARTS", part)
 }
 
 /// The material of every block: `Material::default()` with an exponent for `non_linear`.
@@ -394,89 +383,20 @@ fn law(c: &mut Criterion) {
 
 // ---- the plugin ----
 
-/// The plugin scene's size and timing.
-#[derive(Debug, Clone, Copy)]
-struct Size {
-    n_side: usize,
-    layers: usize,
-    press_steps: usize,
-    iters: u64,
-}
-
-/// A compacting die bed with one plugin.
-struct Press {
-    world: PhysicsWorld,
-    powder: PowderPipeline,
-    bed: BoxBedHandles,
-    y: Real,
-    steps: usize,
-    resized: usize,
-}
-
-impl Press {
-    fn new(size: Size, settings: Settings, return_mapping: bool) -> Press {
-        let mut world = compaction_world(5e-4, 400.0, 0.0, 2.0 * R);
-        let config = CouplingConfig {
-            force_scale: 1e-4,
-            radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
-            parallel_threshold: usize::MAX,
-            return_mapping,
-            ..CouplingConfig::default()
-        };
-        let mut powder = PowderPipeline::new(settings, config).expect("valid settings");
-        let id = powder.add_material(material()).expect("valid material");
-        let bed = BoxBed {
-            n_side: size.n_side,
-            layers: size.layers,
-            radius_m: R,
-            kinematic_punch: true,
-            ..BoxBed::default()
-        }
-        .build(&mut world, &mut powder, id)
-        .expect("bed");
-        // The punch just above the top layer, as in benches/plugin.rs.
-        let y = R * (2.05 * size.layers as Real - 0.05) + 0.505 * R;
-        let punch = &mut world.bodies[bed.punch_body];
-        punch.set_translation(Vector::new(0.0, y, 0.0), true);
-        punch.set_next_kinematic_translation(Vector::new(0.0, y, 0.0));
-        Press {
-            world,
-            powder,
-            bed,
-            y,
-            steps: 0,
-            resized: 0,
-        }
-    }
-
-    fn floor_force(&self) -> f64 {
-        -self.powder.force_on(self.bed.floor)[1]
-    }
-
-    /// One step of the press; returns the time of the plugin's update.
-    fn step(&mut self) -> Duration {
-        self.y -= SPEED;
-        self.world.bodies[self.bed.punch_body]
-            .set_next_kinematic_translation(Vector::new(0.0, self.y, 0.0));
-        self.world.step();
-        let t = Instant::now();
-        let report = self.powder.update_world(&mut self.world).expect("update");
-        let elapsed = t.elapsed();
-        self.resized += report.resized;
-        self.steps += 1;
-        elapsed
-    }
-
-    /// Presses until the floor carries the load, then `press_steps` more.
-    fn compact(&mut self, size: Size) {
-        let cap = 30 * size.layers + 100;
-        while self.floor_force() < JAM_FORCE && self.steps < cap {
-            self.step();
-        }
-        for _ in 0..size.press_steps {
-            self.step();
-        }
-    }
+/// The plugin block's compacting bed with one serial pipeline, return mapping on or off;
+/// pressed until the floor carries the load, then `size.press_steps` more.
+fn compacted(size: Size, settings: Settings, return_mapping: bool) -> Press {
+    let config = CouplingConfig {
+        force_scale: 1e-4,
+        radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
+        parallel_threshold: usize::MAX,
+        return_mapping,
+        ..CouplingConfig::default()
+    };
+    let mut press = Press::new(size, material(), settings, &[config], 2.0 * R);
+    press.press_until_loaded(size.layers);
+    press.advance(size.press_steps);
+    press
 }
 
 fn plugin(c: &mut Criterion) {
@@ -485,6 +405,7 @@ fn plugin(c: &mut Criterion) {
     }
     let size = if bench_mode() {
         Size {
+            n: 1_000,
             n_side: 10,
             layers: 10,
             press_steps: 20,
@@ -492,6 +413,7 @@ fn plugin(c: &mut Criterion) {
         }
     } else {
         Size {
+            n: 64,
             n_side: 4,
             layers: 4,
             press_steps: 2,
@@ -502,12 +424,11 @@ fn plugin(c: &mut Criterion) {
     for (block, return_mapping) in [("plugin_explicit", false), ("plugin_rm", true)] {
         for (name, settings) in variants() {
             let t0 = Instant::now();
-            let mut press = Press::new(size, settings, return_mapping);
-            press.compact(size);
+            let mut press = compacted(size, settings, return_mapping);
             let jammed = press.steps;
             // Size criterion's measurement from two timed updates (each iteration also takes a
             // Rapier step, which is not timed).
-            let met = (press.step() + press.step()) / 2;
+            let met = press.probe(Timed::Update(0), 2);
             let mut g = c.benchmark_group(block);
             g.sample_size(samples)
                 .sampling_mode(SamplingMode::Flat)
@@ -516,24 +437,26 @@ fn plugin(c: &mut Criterion) {
                     met.mul_f64((samples as u64 * size.iters) as f64)
                         .max(Duration::from_micros(1)),
                 );
-            let (steps_before, resized_before) = (press.steps, press.resized);
+            let steps_before = press.steps;
+            press.take_resized();
             let mut times = Vec::new();
             g.bench_function(name, |b| {
                 b.iter_custom(|iters| {
-                    let elapsed: Duration = (0..iters).map(|_| press.step()).sum();
+                    let elapsed: Duration =
+                        (0..iters).map(|_| press.step(Some(Timed::Update(0)))).sum();
                     times.push(elapsed.as_secs_f64() / iters as f64);
                     elapsed
                 })
             });
             g.finish();
             let timed = press.steps - steps_before;
-            let totals = press.powder.totals();
-            let resized = (press.resized - resized_before) as f64 / timed.max(1) as f64;
+            let totals = press.powders[0].totals();
+            let resized = press.take_resized();
             eprintln!(
                 "[{block}/{name}] {} granules, floor loaded after {jammed} steps, {timed} timed \
                  steps, resized/step {:.1}, mean alpha {:.4}, max alpha {:.4}, floor force \
                  {:.2} N ({:.1} s)",
-                press.powder.len(),
+                press.granules(),
                 resized,
                 totals.mean_alpha,
                 totals.max_alpha,
@@ -591,7 +514,7 @@ fn table(_: &mut Criterion) {
 
 criterion_group! {
     name = benches;
-    config = Criterion::default().without_plots().nresamples(10_000);
+    config = common::criterion();
     targets = law, plugin, table
 }
 criterion_main!(benches);
