@@ -4,7 +4,7 @@ use std::path::Path;
 
 use rapier_powder::report::{LinePlot, Mark};
 
-use crate::measure::{Measured, converged};
+use crate::measure::Measured;
 use crate::table::TableRow;
 
 /// The combined error of every variant against its median wall time.
@@ -65,10 +65,11 @@ pub fn curves(
                 | "resize_tol_1e-3"
         )
     }) {
-        let pd = converged(&m.rows)
+        let pd = m
+            .curve
+            .pairs()
             .into_iter()
-            .filter(|&(_, p)| p <= clip)
-            .map(|(d, p)| (p, d))
+            .filter(|&(p, _)| p <= clip)
             .collect();
         curves = curves.with(&m.name, pd, Mark::Line);
     }

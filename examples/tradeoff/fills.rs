@@ -1,13 +1,12 @@
 //! `--fills N`: the reference against chosen variants over N fills, compared on the means.
 
 use indicatif::{ProgressBar, ProgressStyle};
+use rapier_powder::curve::CompactionCurve;
 use rapier_powder::press::{Press, PressConfig};
-use rapier_powder::report::fits::pressure_at_density;
 use rapier_powder::report::write_csv;
 use serde::Serialize;
 
 use crate::args::Args;
-use crate::measure::{converged, heckel_of_curve, interpolate};
 use crate::variants::variants;
 use crate::{publish, scratch_dir};
 
@@ -17,13 +16,14 @@ pub enum Quantity {
     /// The pressure at this density, interpolated between two held points, MPa.
     PressureAt(f64),
     /// The pressure at this density off one `ln P - D` line through the held points with
-    /// `FILL_FIT_RANGE.0 <= D <= FILL_FIT_RANGE.1` ([`pressure_at_density`], as
-    /// `tests/convergence.rs` reads its curve), MPa.
+    /// `FILL_FIT_RANGE.0 <= D <= FILL_FIT_RANGE.1`
+    /// ([`CompactionCurve::pressure_at_density_fit`], as `tests/convergence.rs` reads its
+    /// curve), MPa.
     PressureFitAt(f64),
     /// The density at this pressure (MPa), interpolated at its first crossing, as the study's
     /// `ΔD@P`.
     DensityAt(f64),
-    /// The Heckel yield pressure of all the held points ([`heckel_fit_auto`](rapier_powder::report::fits::heckel_fit_auto)), MPa.
+    /// The Heckel yield pressure of all the held points ([`CompactionCurve::heckel`]), MPa.
     HeckelPy,
 }
 
@@ -44,15 +44,14 @@ pub const FILL_MEASURES: [(&str, Quantity); 10] = [
 /// to the stroke's end (D 0.84-0.91 on the study scene).
 pub const FILL_FIT_RANGE: (f64, f64) = (0.6, 0.95);
 
-/// The [`FILL_MEASURES`] of one run's held points `(D, P)`; `None` where the curve does not
-/// reach the density or pressure, or no Heckel window fits.
-pub fn fill_measures(curve: &[(f64, f64)]) -> [Option<f64>; FILL_MEASURES.len()] {
-    let pd: Vec<(f64, f64)> = curve.iter().map(|&(d, p)| (p, d)).collect();
+/// The [`FILL_MEASURES`] of one run's held points; `None` where the curve does not reach the
+/// density or pressure, or no Heckel window fits.
+pub fn fill_measures(curve: &CompactionCurve) -> [Option<f64>; FILL_MEASURES.len()] {
     FILL_MEASURES.map(|(_, q)| match q {
-        Quantity::PressureAt(d) => interpolate(curve, d),
-        Quantity::PressureFitAt(d) => pressure_at_density(&pd, d, FILL_FIT_RANGE),
-        Quantity::DensityAt(p) => interpolate(&pd, p),
-        Quantity::HeckelPy => heckel_of_curve(curve, f64::INFINITY).map(|h| h.yield_pressure_mpa),
+        Quantity::PressureAt(d) => curve.pressure_at(d),
+        Quantity::PressureFitAt(d) => curve.pressure_at_density_fit(d, FILL_FIT_RANGE),
+        Quantity::DensityAt(p) => curve.density_at(p),
+        Quantity::HeckelPy => curve.heckel().map(|h| h.yield_pressure_mpa),
     })
 }
 
@@ -65,8 +64,8 @@ pub struct FillCurvePoint {
     pub punch_pressure_mpa: f64,
 }
 
-/// Steps, the [`FILL_MEASURES`] and the held curve `(D, P)` of one run.
-pub type FillRun = (usize, [Option<f64>; FILL_MEASURES.len()], Vec<(f64, f64)>);
+/// Steps, the [`FILL_MEASURES`] and the held points of one run.
+pub type FillRun = (usize, [Option<f64>; FILL_MEASURES.len()], CompactionCurve);
 
 /// How one variant's mean over the fills differs from the reference's, for one measure.
 pub struct MeanChange {
@@ -165,7 +164,7 @@ pub fn reference_over_fills(
     let press_at = |c: &PressConfig| -> Result<FillRun, String> {
         let mut press = Press::new(c.clone()).map_err(|e| e.to_string())?;
         press.run(|_, _| {}).map_err(|e| e.to_string())?;
-        let curve = converged(press.rows());
+        let curve = CompactionCurve::from_rows(press.rows());
         Ok((press.steps(), fill_measures(&curve), curve))
     };
     // Two presses at a time (one per core of the development machine), each whole run on
@@ -219,11 +218,11 @@ pub fn reference_over_fills(
                     .chain(measures.iter().map(|&m| cell(m)))
                     .collect(),
             );
-            curves.extend(curve.iter().map(|&(d, p)| FillCurvePoint {
+            curves.extend(curve.points().iter().map(|p| FillCurvePoint {
                 seed: *seed,
                 variant: v.key,
-                relative_density: d,
-                punch_pressure_mpa: p,
+                relative_density: p.relative_density,
+                punch_pressure_mpa: p.pressure_mpa,
             }));
         }
     }

@@ -1,20 +1,23 @@
-//! Running the variants and reading their held points: the converged compression rows, the
-//! interpolation between them, the Heckel fit, the force kept over the dwell.
+//! Running the variants, and what the table reads off a run besides its compaction curve: the
+//! held rows, the force kept over the dwell, the median wall time.
 
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
+use rapier_powder::curve::CompactionCurve;
 use rapier_powder::press::{Phase, Press, PressConfig, PressOutcome, PressRow};
-use rapier_powder::report::fits::{HeckelFit, heckel_fit_auto};
 
 use crate::args::Args;
 use crate::variants::Variant;
+
 /// What one variant measured (its first run) and its wall times.
 pub struct Measured {
     pub name: String,
     pub change: String,
     pub outcome: PressOutcome,
     pub rows: Vec<PressRow>,
+    /// The held points of `rows`.
+    pub curve: CompactionCurve,
     pub wall_s: Vec<f64>,
 }
 
@@ -58,6 +61,7 @@ pub fn measure_all(
                         change: v.change.clone(),
                         outcome,
                         rows: press.rows().to_vec(),
+                        curve: CompactionCurve::from_rows(press.rows()),
                         wall_s: vec![wall],
                     });
                 }
@@ -79,48 +83,23 @@ pub fn measure_all(
     Ok(measured.into_iter().flatten().collect())
 }
 
-/// The converged compression points as `(D, P)`, in the order recorded.
-pub fn converged(rows: &[PressRow]) -> Vec<(f64, f64)> {
+/// The held rows (the compression's converged rows, the points of
+/// [`CompactionCurve::from_rows`]) with every column the press records.
+pub fn held_rows(rows: &[PressRow]) -> impl Iterator<Item = &PressRow> {
     rows.iter()
         .filter(|r| r.phase == Phase::Compression && r.converged)
-        .map(|r| (r.relative_density, r.punch_pressure_mpa))
-        .collect()
-}
-
-/// Linear interpolation of `y` at `x` on the first segment of `points` that spans it.
-pub fn interpolate(points: &[(f64, f64)], x: f64) -> Option<f64> {
-    points.windows(2).find_map(|w| {
-        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
-        (x0 <= x && x <= x1 && x1 > x0).then(|| y0 + (y1 - y0) * (x - x0) / (x1 - x0))
-    })
 }
 
 /// Upper punch force at the end of the dwell over that at its start, %.
 pub fn residual_force(rows: &[PressRow]) -> Option<f64> {
-    // The compression's last row is its last converged point, measured with the punch at
-    // rest the step before the dwell's first; the dwell ends with a forced row.
-    let start = rows
-        .iter()
-        .rfind(|r| r.phase == Phase::Compression && r.converged)?;
+    // The compression's last row is its last held point, measured with the punch at rest the
+    // step before the dwell's first; the dwell ends with a forced row.
+    let start = held_rows(rows).last()?;
     let end = rows.iter().rfind(|r| r.phase == Phase::Dwell)?;
     (start.upper_force_n > 0.0).then(|| 100.0 * end.upper_force_n / start.upper_force_n)
 }
 
-/// The Heckel fit of the converged points with `0 < P <= p_max` ([`heckel_of_curve`]).
-pub fn heckel(rows: &[PressRow], p_max: f64) -> Option<HeckelFit> {
-    heckel_of_curve(&converged(rows), p_max)
-}
-
-/// The Heckel fit of held points `(D, P)` with `0 < P <= p_max`.
-pub fn heckel_of_curve(curve: &[(f64, f64)], p_max: f64) -> Option<HeckelFit> {
-    let pd: Vec<(f64, f64)> = curve
-        .iter()
-        .filter(|&&(_, p)| p > 0.0 && p <= p_max)
-        .map(|&(d, p)| (p, d))
-        .collect();
-    heckel_fit_auto(&pd)
-}
-
+/// The median of `xs` (the mean of the middle two for an even count).
 pub fn median(xs: &[f64]) -> f64 {
     let mut v = xs.to_vec();
     v.sort_by(f64::total_cmp);

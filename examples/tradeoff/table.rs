@@ -2,13 +2,13 @@
 
 use std::path::Path;
 
-use rapier_powder::press::{Phase, PressConfig};
+use rapier_powder::press::PressConfig;
 use rapier_powder::report::write_csv;
 use serde::Serialize;
 
 use crate::args::Args;
 use crate::figure;
-use crate::measure::{Measured, converged, heckel, interpolate, median, residual_force};
+use crate::measure::{Measured, held_rows, median, residual_force};
 
 /// Relative densities at which the punch pressures are compared.
 pub const DENSITIES: [f64; 3] = [0.6, 0.7, 0.8];
@@ -61,29 +61,27 @@ pub struct TableRow {
 
 pub fn table_rows(measured: &[Measured], target_mpa: f64) -> Vec<TableRow> {
     let reference = measured.iter().find(|m| m.name == "reference");
-    let ref_dp = reference.map(|m| converged(&m.rows)).unwrap_or_default();
-    let ref_pd: Vec<(f64, f64)> = ref_dp.iter().map(|&(d, p)| (p, d)).collect();
-    let ref_py = reference
-        .and_then(|m| heckel(&m.rows, f64::INFINITY))
+    let ref_curve = reference.map(|m| &m.curve);
+    let ref_py = ref_curve
+        .and_then(|c| c.heckel())
         .map(|h| h.yield_pressure_mpa);
-    let ref_py_to_target = reference
-        .and_then(|m| heckel(&m.rows, target_mpa))
+    let ref_py_to_target = ref_curve
+        .and_then(|c| c.heckel_below(target_mpa))
         .map(|h| h.yield_pressure_mpa);
     measured
         .iter()
         .map(|m| {
-            let dp = converged(&m.rows);
-            let pd: Vec<(f64, f64)> = dp.iter().map(|&(d, p)| (p, d)).collect();
-            let p_at = DENSITIES.map(|d| interpolate(&dp, d));
+            let curve = &m.curve;
+            let p_at = DENSITIES.map(|d| curve.pressure_at(d));
             let p_err = DENSITIES.map(|d| {
-                let p = interpolate(&dp, d)?;
-                let pr = interpolate(&ref_dp, d)?;
+                let p = curve.pressure_at(d)?;
+                let pr = ref_curve?.pressure_at(d)?;
                 Some(100.0 * (p / pr - 1.0))
             });
-            let d_at = PRESSURES.map(|p| interpolate(&pd, p));
-            let d_err = PRESSURES.map(|p| Some(interpolate(&pd, p)? - interpolate(&ref_pd, p)?));
-            let h = heckel(&m.rows, f64::INFINITY);
-            let ht = heckel(&m.rows, target_mpa).map(|h| h.yield_pressure_mpa);
+            let d_at = PRESSURES.map(|p| curve.density_at(p));
+            let d_err = PRESSURES.map(|p| Some(curve.density_at(p)? - ref_curve?.density_at(p)?));
+            let h = curve.heckel();
+            let ht = curve.heckel_below(target_mpa).map(|h| h.yield_pressure_mpa);
             let combined = p_err.iter().flatten().map(|e| e.abs()).reduce(f64::max);
             let o = &m.outcome;
             TableRow {
@@ -247,25 +245,22 @@ pub fn write_outputs(
     let points: Vec<CurvePoint> = measured
         .iter()
         .flat_map(|m| {
-            m.rows
-                .iter()
-                .filter(|r| r.phase == Phase::Compression && r.converged)
-                .map(|r| CurvePoint {
-                    variant: &m.name,
-                    step: r.step,
-                    punch_pressure_mpa: r.punch_pressure_mpa,
-                    relative_density: r.relative_density,
-                    compact_height_mm: r.compact_height_mm,
-                    upper_force_n: r.upper_force_n,
-                    lower_force_n: r.lower_force_n,
-                    wall_friction_n: r.wall_friction_n,
-                    radial_wall_pressure_mpa: r.radial_wall_pressure_mpa,
-                    mean_alpha: r.mean_alpha,
-                    max_alpha: r.max_alpha,
-                    max_overlap: r.max_overlap,
-                    mean_overlap: r.mean_overlap,
-                    granules_in_die: r.granules_in_die,
-                })
+            held_rows(&m.rows).map(|r| CurvePoint {
+                variant: &m.name,
+                step: r.step,
+                punch_pressure_mpa: r.punch_pressure_mpa,
+                relative_density: r.relative_density,
+                compact_height_mm: r.compact_height_mm,
+                upper_force_n: r.upper_force_n,
+                lower_force_n: r.lower_force_n,
+                wall_friction_n: r.wall_friction_n,
+                radial_wall_pressure_mpa: r.radial_wall_pressure_mpa,
+                mean_alpha: r.mean_alpha,
+                max_alpha: r.max_alpha,
+                max_overlap: r.max_overlap,
+                mean_overlap: r.mean_overlap,
+                granules_in_die: r.granules_in_die,
+            })
         })
         .collect();
     write_csv(&out.join("curves.csv"), &points)?;
@@ -282,8 +277,12 @@ pub fn data_notes(measured: &[Measured], rows: &[TableRow], target_mpa: f64) -> 
     let jumps: Vec<String> = measured
         .iter()
         .filter_map(|m| {
-            let dp = converged(&m.rows);
-            let &(d, p) = dp.iter().max_by(|a, b| a.1.total_cmp(&b.1))?;
+            let top = m
+                .curve
+                .points()
+                .iter()
+                .max_by(|a, b| a.pressure_mpa.total_cmp(&b.pressure_mpa))?;
+            let (p, d) = (top.pressure_mpa, top.relative_density);
             (p > 2.0 * target_mpa).then(|| format!("{} {p:.0} MPa at D {d:.3}", m.name))
         })
         .collect();
