@@ -39,6 +39,11 @@ pub struct Args {
         default_value = "reference_half,reference_dt_half"
     )]
     pub against: Vec<String>,
+    /// Instead of the study: draw `error_vs_time.png` again in this folder (a study's `--out`)
+    /// from its `table.csv`, and `curves.png` from its `curves.csv` if there (give the study's
+    /// `--config` and `--quick`: their target pressure sets the curves' clip).
+    #[arg(long, value_name = "DIR")]
+    pub redraw: Option<PathBuf>,
 }
 
 /// The small scene the study runs on.

@@ -6,7 +6,11 @@
 //! cargo run --release --example tradeoff -- --quick --repeats 1
 //! cargo run --release --example tradeoff -- --only default,travel_half,dt_half --repeats 1
 //! cargo run --release --example tradeoff -- --fills 48 --out out/reference_fills
+//! cargo run --release --example tradeoff -- --redraw out/tradeoff
 //! ```
+//!
+//! Measured results (the study's table and figure, the reference over 48 fills, run times):
+//! `docs/tradeoff.md`.
 //!
 //! # What it measures
 //!
@@ -44,9 +48,7 @@
 //! at D 0.6, 0.7 and 0.8 and read off a `ln P - D` line through the held points with
 //! 0.6 <= D <= 0.95 at 0.7 and 0.8; the density at 25, 50, 100 and 200 MPa; the Heckel yield
 //! pressure), the change of the mean over the fills with its standard error (from the fills'
-//! paired differences) and the paired differences' spread. The reference and its two
-//! halvings take about 54 s a fill on two cores (48 fills in about 43 minutes; with
-//! `default,travel_x2` as well, 48 minutes, session 11).
+//! paired differences) and the paired differences' spread.
 //!
 //! # Variants
 //!
@@ -55,7 +57,7 @@
 //! | `reference`, `reference_half`, `reference_dt_half` | above |
 //! | `default` | none |
 //! | `travel_x2`, `travel_half` | speed x 2 / x 0.5, deceleration and hold steps / 2 / x 2 |
-//! | `relief_1` | `coupling.relief_factor` 1 (the return mapping's relief of a granule and its neighbours shrinking alike, the default before 0.5) |
+//! | `relief_1` | `coupling.relief_factor` 1 (the return mapping's full relief of a granule and its neighbours shrinking alike; the default is 0.5) |
 //! | `heckel_step_off` | `compression.increment_heckel` 0: a stop every `increment_strain` of the height, however loose the bed |
 //! | `dt_half` | `numerics.dt_s` / 2 by [`PressConfig::scale_time_step`]: start, deceleration, hold and dwell steps x 2 and the approach's last travel per step / 2, every phase as long in time at the same speed (so the travel per step halves too) |
 //! | `substeps_2`, `substeps_8` | `numerics.substeps` 2 / 8 (Rapier's solver iterations, `num_solver_iterations`) |
@@ -70,7 +72,7 @@
 //! Rapier's precision is a build feature, not a variant: the table is the precision the
 //! example was built with (`f32` by default; `--no-default-features --features f64,report`
 //! builds on `rapier3d-f64`), and its notes say which. Running it in both builds gives the
-//! f32-against-f64 comparison (README, "Cargo features").
+//! f32-against-f64 comparison (`docs/performance.md`).
 //!
 //! # Columns
 //!
@@ -91,17 +93,29 @@
 //! `table.md` ends with the variants' exact settings and notes: what could not be run, and
 //! what the figures call for (converged points far above the target, Heckel fits that found
 //! no window, overlaps past 5%). `curves.csv` holds every run's converged points (pressure,
-//! density, forces, alpha, overlaps, granules in the die); `error_vs_time.png` plots the
-//! combined error against the median wall time, one series per variant, and `curves.png` the
-//! converged curves of the travel-per-step, time-step and resize-tolerance variants (points
-//! above twice the target pressure left out of the figure, not of the CSV).
-//!
-//! On the 2-core development machine the full study takes about 5 minutes per repeat (15 with
-//! the default `--repeats 3`), `--quick --repeats 1` under 3.
+//! density, forces, alpha, overlaps, granules in the die). `error_vs_time.png` plots the
+//! combined error against the median wall time (log axis), each point labelled with its
+//! variant, the Pareto front (the points no other beats in both wall time and error: the
+//! fastest setting at each error) as red squares joined by a line, and an error more than
+//! twice the next largest on the axis's top edge with its value in its label. `curves.png`
+//! draws the converged curves of the travel-per-step, time-step and resize-tolerance variants
+//! (points above twice the target pressure left out of the figure, not of the CSV).
+//! `--redraw DIR` draws both figures again from a finished study's `table.csv` and
+//! `curves.csv` (`curves.png` only if `curves.csv` is there), without running a press.
 //!
 //! Results go to a scratch folder next to `--out` (default `out/tradeoff/`) that replaces
 //! `--out` only when everything succeeded. Presses run one at a time. Exit status 2 with one
-//! error line on bad input (scene file, `--only` name, `--repeats 0`).
+//! error line on bad input (scene file, `--only` name, `--repeats 0`, a `--redraw` folder
+//! without `table.csv`).
+//!
+//! | file | what it holds |
+//! |---|---|
+//! | `args.rs` | the command line, the small scene |
+//! | `variants.rs` | the variants and their edits |
+//! | `measure.rs` | running the variants; the held rows, the dwell's residual force |
+//! | `table.rs` | `table.csv`, `table.md`, `curves.csv` |
+//! | `figure.rs` | `error_vs_time.png`, `curves.png`, `--redraw` |
+//! | `fills.rs` | `--fills` |
 
 mod args;
 mod figure;
@@ -138,6 +152,11 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         return Err("--repeats must be at least 1".into());
     }
     let base = scene(args)?;
+    if let Some(dir) = &args.redraw {
+        let drawn = figure::redraw(dir, 2.0 * base.compression.target_pressure_mpa)?;
+        println!("{} redrawn in {}", drawn.join(" and "), dir.display());
+        return Ok(());
+    }
     if let Some(fills) = args.fills {
         return reference_over_fills(args, &base, fills);
     }
@@ -207,7 +226,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     notes.push(format!(
         "f32 vs f64 Rapier: this table is {}; precision is a build feature, so the other \
          table comes from another build (`--no-default-features --features f64,report` for \
-         f64; README compares both)",
+         f64; docs/performance.md compares both)",
         if cfg!(feature = "f64") {
             "f64 (rapier3d-f64)"
         } else {
@@ -241,7 +260,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Puts the finished scratch folder in `out`'s place (the earlier result goes only now).
+/// Puts the finished scratch folder in `out`'s place; the previous result goes only then.
 pub fn publish(scratch: &Path, out: &Path) -> std::io::Result<()> {
     let _ = std::fs::remove_dir_all(out);
     if let Some(parent) = out.parent() {

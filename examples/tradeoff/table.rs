@@ -7,7 +7,7 @@ use rapier_powder::report::write_csv;
 use serde::Serialize;
 
 use crate::args::Args;
-use crate::figure;
+use crate::figure::{self, TradePoint};
 use crate::measure::{Measured, held_rows, median, residual_force};
 
 /// Relative densities at which the punch pressures are compared.
@@ -265,8 +265,20 @@ pub fn write_outputs(
         .collect();
     write_csv(&out.join("curves.csv"), &points)?;
 
-    figure::error_vs_time(&rows, &out.join("error_vs_time.png"))?;
-    figure::curves(measured, 2.0 * target, &out.join("curves.png"))?;
+    let trade: Vec<TradePoint> = rows
+        .iter()
+        .map(|r| TradePoint {
+            variant: r.variant.clone(),
+            wall_time_median_s: r.wall_time_median_s,
+            combined_err_pct: r.combined_err_pct,
+        })
+        .collect();
+    figure::error_vs_time(&trade, &out.join("error_vs_time.png"))?;
+    let series: Vec<(String, Vec<(f64, f64)>)> = measured
+        .iter()
+        .map(|m| (m.name.clone(), m.curve.pairs()))
+        .collect();
+    figure::curves(&series, 2.0 * target, &out.join("curves.png"))?;
     Ok(md)
 }
 
