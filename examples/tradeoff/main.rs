@@ -85,7 +85,7 @@
 //! | P@D0.8 | punch pressure at relative density 0.8, MPa, interpolated linearly between the converged points |
 //! | ΔP@D | `100 (P(D) / P_ref(D) - 1)` at D = 0.6, 0.7, 0.8, %: blank when the converged points of either run do not span D |
 //! | ΔD@P | `D(P) - D_ref(P)` at P = 25, 50, 100 MPa (absolute), `D(P)` interpolated on the converged points at the first crossing of P (on a bed this small the converged pressure is not monotone in D: force chains give way) |
-//! | Py, ΔPy | Heckel yield pressure of the converged points ([`heckel_fit_auto`](rapier_powder::report::fits::heckel_fit_auto)), MPa, and `100 (Py / Py_ref - 1)`, %; blank when no window fits (`table.csv` adds `heckel_py_to_target_mpa`, the same fit on the points at or below the target pressure) |
+//! | Py, ΔPy | Heckel yield pressure of the converged points ([`CompactionCurve::heckel`](rapier_powder::curve::CompactionCurve::heckel)), MPa, and `100 (Py / Py_ref - 1)`, %; blank when no window fits (`table.csv` adds `heckel_py_to_target_mpa`, the same fit on the points at or below the target pressure) |
 //! | max overlap | `PressOutcome::max_overlap`: the largest contact overlap over compression and dwell, moving punch included, % of the radius |
 //! | residual | upper punch force at the end of the dwell over that at its start (the converged point the compression ended on, taken the step before the dwell's first), % |
 //! | combined | `max |ΔP|` over the three densities, % (blank when none is defined) |
