@@ -20,8 +20,9 @@ use std::time::Instant;
 
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
+use rapier_powder::curve::CompactionCurve;
 use rapier_powder::press::{Phase, Press, PressConfig, PressOutcome, PressRow};
-use rapier_powder::report::fits::{HeckelFit, KawakitaFit, heckel_fit_auto, kawakita_fit};
+use rapier_powder::report::fits::{HeckelFit, KawakitaFit};
 use rapier_powder::report::vtk::write_granules_vtk;
 use rapier_powder::report::{LinePlot, Mark, write_csv};
 use serde::Serialize;
@@ -124,20 +125,15 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     // Fits and figures use the converged points only (the punch at rest after a hold): while
     // the punch moves, the contacts' dashpot adds a speed-dependent force that at the
     // stiffness scale stands for far more than any physical stress.
-    let loading: Vec<(f64, f64)> = rows
-        .iter()
-        .filter(|r| r.phase == Phase::Compression && r.converged && r.punch_pressure_mpa > 0.0)
-        .map(|r| (r.punch_pressure_mpa, r.relative_density))
-        .collect();
-    let heckel = heckel_fit_auto(&loading);
-    let kawakita = kawakita_fit(
-        &loading,
+    let loading = CompactionCurve::from_rows(rows).below(f64::INFINITY);
+    let heckel = loading.heckel();
+    let kawakita = loading.kawakita(
         outcome.fill_relative_density,
         (0.0, outcome.max_punch_pressure_mpa),
     );
     let summary = Summary {
-        density_at_100_mpa: density_at(&loading, 100.0),
-        density_at_200_mpa: density_at(&loading, 200.0),
+        density_at_100_mpa: loading.density_at(100.0),
+        density_at_200_mpa: loading.density_at(200.0),
         granules: outcome.granules.1,
         steps: outcome.steps,
         wall_time_s: started.elapsed().as_secs_f64(),
@@ -210,14 +206,6 @@ fn simulate(
     }
 }
 
-/// The density on the loading curve at a pressure, by linear interpolation.
-fn density_at(curve: &[(f64, f64)], p: f64) -> Option<f64> {
-    curve.windows(2).find_map(|w| {
-        let ((p0, d0), (p1, d1)) = (w[0], w[1]);
-        (p0 <= p && p <= p1 && p1 > p0).then(|| d0 + (d1 - d0) * (p - p0) / (p1 - p0))
-    })
-}
-
 fn scratch_dir(out: &Path) -> PathBuf {
     let name = out
         .file_name()
@@ -236,15 +224,7 @@ fn write_outputs(
         serde_json::to_string_pretty(summary)?,
     )?;
 
-    let loading: Vec<&PressRow> = rows
-        .iter()
-        .filter(|r| r.phase == Phase::Compression)
-        .collect();
-    let converged: Vec<(f64, f64)> = loading
-        .iter()
-        .filter(|r| r.converged)
-        .map(|r| (r.punch_pressure_mpa, r.relative_density))
-        .collect();
+    let converged = CompactionCurve::from_rows(rows).pairs();
     LinePlot::new(
         "Relative density against punch pressure",
         "upper punch pressure (MPa)",
@@ -260,15 +240,12 @@ fn write_outputs(
     .with("converged points", converged, Mark::Dots)
     .write_png(&out.join("density_vs_pressure.png"))?;
 
-    let heckel_points: Vec<(f64, f64)> = loading
+    let heckel_points: Vec<(f64, f64)> = CompactionCurve::from_rows(rows)
+        .below(f64::INFINITY)
+        .points()
         .iter()
-        .filter(|r| r.converged && r.relative_density < 1.0 && r.punch_pressure_mpa > 0.0)
-        .map(|r| {
-            (
-                r.punch_pressure_mpa,
-                (1.0 / (1.0 - r.relative_density)).ln(),
-            )
-        })
+        .filter(|h| h.relative_density < 1.0)
+        .map(|h| (h.pressure_mpa, (1.0 / (1.0 - h.relative_density)).ln()))
         .collect();
     let mut heckel_plot = LinePlot::new(
         "Heckel plot",

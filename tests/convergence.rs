@@ -17,7 +17,8 @@
 
 use std::sync::OnceLock;
 
-use rapier_powder::press::{Phase, Press, PressConfig};
+use rapier_powder::curve::CompactionCurve;
+use rapier_powder::press::{Press, PressConfig};
 use rapier_powder::report::fits::pressure_at_density;
 
 const DENSITIES: [f64; 2] = [0.8, 0.9];
@@ -70,12 +71,7 @@ fn stiffness_doubled_same_dt(c: &mut PressConfig) {
 fn pressures(config: PressConfig) -> [f64; 2] {
     let mut press = Press::new(config).expect("scene builds");
     press.run(|_, _| {}).expect("run");
-    let held: Vec<(f64, f64)> = press
-        .rows()
-        .iter()
-        .filter(|r| r.phase == Phase::Compression && r.converged)
-        .map(|r| (r.punch_pressure_mpa, r.relative_density))
-        .collect();
+    let held = CompactionCurve::from_rows(press.rows()).pairs();
     // The fit reads D = 0.9 inside the held points, not past them.
     assert!(
         held.iter().any(|&(_, d)| d >= 0.9),

@@ -275,9 +275,7 @@ mod support {
 
     /// The converged loading rows (punch at rest after a hold).
     pub fn converged(rows: &[PressRow]) -> Vec<&PressRow> {
-        rows.iter()
-            .filter(|r| r.phase == Phase::Compression && r.converged)
-            .collect()
+        rows.iter().filter(|r| r.is_held()).collect()
     }
 
     /// `Press::new` refuses the scene with `field = value is out of range: allowed ...`.

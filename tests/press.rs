@@ -46,9 +46,7 @@ fn run(config: PressConfig) -> (PressOutcome, Vec<PressRow>, Press) {
 }
 
 fn converged_loading(rows: &[PressRow]) -> Vec<&PressRow> {
-    rows.iter()
-        .filter(|r| r.phase == Phase::Compression && r.converged)
-        .collect()
+    rows.iter().filter(|r| r.is_held()).collect()
 }
 
 /// What every compaction to 60 MPa must show, whatever the scene's law: the held points

@@ -86,8 +86,7 @@ pub fn measure_all(
 /// The held rows (the compression's converged rows, the points of
 /// [`CompactionCurve::from_rows`]) with every column the press records.
 pub fn held_rows(rows: &[PressRow]) -> impl Iterator<Item = &PressRow> {
-    rows.iter()
-        .filter(|r| r.phase == Phase::Compression && r.converged)
+    rows.iter().filter(|r| r.is_held())
 }
 
 /// Upper punch force at the end of the dwell over that at its start, %.

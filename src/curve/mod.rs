@@ -2,7 +2,7 @@
 //! off them.
 //!
 //! A held point is a row recorded with the upper punch at rest after a hold
-//! ([`PressRow::converged`] in [`Phase::Compression`]): the bed has reached the plastic
+//! ([`PressRow::is_held`]: `converged` in [`crate::press::Phase::Compression`]): the bed has reached the plastic
 //! equilibrium of that punch position, so its pressure is the material's, free of the
 //! contacts' rate-dependent share. [`CompactionCurve`] keeps those points in the order they
 //! were recorded and answers the questions every study asks of them:
@@ -30,7 +30,7 @@
 
 pub mod fits;
 
-use crate::press::{Phase, PressRow};
+use crate::press::PressRow;
 use fits::{HeckelFit, KawakitaFit};
 
 /// One held point: the punch pressure and the compact's relative density with the punch at
@@ -50,13 +50,12 @@ pub struct CompactionCurve {
 }
 
 impl CompactionCurve {
-    /// The held points of a press record: the rows of [`Phase::Compression`] with
-    /// `converged` set, in the order recorded.
+    /// The held points of a press record ([`PressRow::is_held`]), in the order recorded.
     pub fn from_rows(rows: &[PressRow]) -> CompactionCurve {
         CompactionCurve {
             points: rows
                 .iter()
-                .filter(|r| r.phase == Phase::Compression && r.converged)
+                .filter(|r| r.is_held())
                 .map(|r| HeldPoint {
                     pressure_mpa: r.punch_pressure_mpa,
                     relative_density: r.relative_density,

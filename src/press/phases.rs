@@ -7,6 +7,7 @@ use super::build::Press;
 use super::config::{CompressionConfig, Loading};
 use super::record::{Phase, PressOutcome, PressRow};
 use crate::config::out_of_range;
+use crate::curve::CompactionCurve;
 use crate::error::PowderError;
 
 /// A displacement-driven stroke aims its last increment this fraction past
@@ -434,22 +435,19 @@ impl Press {
     fn final_stop(&self, c: &CompressionConfig, stop: f64) -> (f64, bool) {
         let densest = self.punch_at_density(c.target_relative_density);
         let mut stop = stop;
-        let mut held = self
-            .rows
-            .iter()
-            .rev()
-            .filter(|r| r.phase == Phase::Compression && r.converged);
+        let curve = CompactionCurve::from_rows(&self.rows);
+        let mut held = curve.points().iter().rev();
         if let Some(b) = held.next() {
-            let (p_b, d_b) = (b.punch_pressure_mpa, b.relative_density);
+            let (p_b, d_b) = (b.pressure_mpa, b.relative_density);
             // The steeper of the secants from the two held points before the latest: a small
             // bed's single points scatter, and a flat secant through two close ones can aim
             // a whole increment past the target. A steep one at worst lands short, which the
             // next increment corrects.
             let slope = held
                 .take(2)
-                .filter(|a| a.punch_pressure_mpa > 0.0 && p_b > a.punch_pressure_mpa)
+                .filter(|a| a.pressure_mpa > 0.0 && p_b > a.pressure_mpa)
                 .filter(|a| d_b > a.relative_density)
-                .map(|a| (p_b / a.punch_pressure_mpa).ln() / (d_b - a.relative_density))
+                .map(|a| (p_b / a.pressure_mpa).ln() / (d_b - a.relative_density))
                 .reduce(f64::max);
             let aim = (1.0 + TARGET_PRESSURE_AIM) * c.target_pressure_mpa;
             if let Some(slope) = slope.filter(|_| p_b < c.target_pressure_mpa) {

@@ -70,6 +70,15 @@ pub struct PressRow {
     pub granules_in_die: usize,
 }
 
+impl PressRow {
+    /// True for a held point of the compression: recorded with the punch at rest after a
+    /// hold, free of the contacts' rate-dependent force ([`crate::curve::CompactionCurve`]
+    /// holds these).
+    pub fn is_held(&self) -> bool {
+        self.phase == Phase::Compression && self.converged
+    }
+}
+
 /// What a finished run measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PressOutcome {
