@@ -35,8 +35,8 @@
 //! every step). Two variants halve its steps again: `reference_half` its travel per step (the
 //! punch at half the speed, at the same time step) and `reference_dt_half` its time step
 //! (every phase as long in time, the punch as fast: [`PressConfig::scale_time_step`]). How far
-//! each moves it is how far the reference is from converged in that step (the issue asks for
-//! under 1%).
+//! each moves it is how far the reference is from converged in that step (converged: under
+//! 1%).
 //!
 //! One fill cannot say that: a 300-granule bed's held points scatter by 10-15% as force
 //! chains form and give way, and halving a step gives another sequence of them. `--fills N`

@@ -195,7 +195,7 @@ pub fn markdown(base: &PressConfig, rows: &[TableRow], notes: &[String], args: &
     .collect();
     if !halvings.is_empty() {
         s.push_str(&format!(
-            "\nIs the reference converged? On this one fill {} at D = 0.6-0.8 (the issue wants \
+            "\nIs the reference converged? On this one fill {} at D = 0.6-0.8 (converged: \
              under 1 %); one fill's held points scatter by 10-15%, so the answer is the mean \
              over fills: `--fills N`.\n",
             halvings.join(", ")
