@@ -5,11 +5,10 @@
 
 use std::error::Error;
 use std::path::Path;
-use std::sync::Once;
 
 use plotters::prelude::*;
 use plotters::style::text_anchor;
-use rapier_powder::report::{LinePlot, Mark};
+use rapier_powder::report::{LinePlot, Mark, register_font};
 use serde::Deserialize;
 
 /// One variant's point of `error_vs_time.png`: the `table.csv` columns of those names.
@@ -161,20 +160,6 @@ fn place_label(p: (i32, i32), size: (i32, i32), area: Rect, taken: &[Rect]) -> (
         .map(|&(at, lead)| (rect(at), lead))
         .find(|&(r, _)| inside(r) && !taken.iter().any(|&t| overlaps(r, t)))
         .unwrap_or((rect(candidates[0].0), false))
-}
-
-/// Makes the DejaVu Sans the library's plots embed this figure's `sans-serif` too.
-fn register_font() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        // The embedded font is a valid TrueType file; should registering fail, the text would
-        // be missing and the figure still written.
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            dejavu::sans::regular(),
-        );
-    });
 }
 
 /// `error_vs_time.png`: the combined error of every variant against its median wall time

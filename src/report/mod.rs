@@ -166,8 +166,10 @@ impl LinePlot {
     }
 }
 
-/// Makes the embedded DejaVu Sans the plots' `sans-serif` font (once per process).
-fn register_font() {
+/// Makes the embedded DejaVu Sans plotters' `sans-serif` font (once per process), so a plot
+/// of one's own draws its text without a system font library; the library's plots call it
+/// themselves.
+pub fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The embedded font is a valid TrueType file, so this cannot fail; if it ever did,
