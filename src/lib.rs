@@ -18,6 +18,7 @@
 //! | [`error`] | [`PowderError`], the one structured error type |
 //! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
 //! | [`coupling::contact_forces`] | the gather: contact manifolds in, per-granule normal-force sums out |
+//! | [`numerics`] | [`NumericsRequest`] to [`Numerics`]: time step, contact springs, force scale, length unit from the granules; [`numerics::check`] of a world |
 //! | [`scene`] | ready-made test scenes (a square die bed) and a world tuned for compaction |
 //! | [`curve`] | [`curve::CompactionCurve`]: held points, density at a pressure, pressure at a density, Heckel and Kawakita fits |
 //! | [`press`] | the cylindrical punch press: scene, phases, measurements |
@@ -58,6 +59,7 @@ pub mod coupling;
 pub mod curve;
 pub mod error;
 pub mod law;
+pub mod numerics;
 pub mod press;
 /// The old path of [`coupling::contact_forces`].
 #[doc(hidden)]
@@ -75,6 +77,7 @@ pub use coupling::{
 };
 pub use error::{FixCommandError, PowderError};
 pub use law::{GranuleState, LawParams, PressureVector};
+pub use numerics::{Numerics, NumericsRequest};
 
 #[cfg(not(any(feature = "f32", feature = "f64")))]
 compile_error!("rapier-powder needs Rapier's precision: the `f32` feature (default) or `f64`");
@@ -99,6 +102,7 @@ pub mod prelude {
     };
     pub use crate::error::PowderError;
     pub use crate::law::{GranuleState, LawParams, PressureVector};
+    pub use crate::numerics::{Numerics, NumericsRequest};
 }
 
 /// The README's examples, compiled and run by `cargo test --doc`.

@@ -70,7 +70,7 @@ fn refuses_what_it_cannot_handle() {
     let e = rapier_powder::PowderPipeline::new(
         Settings::default(),
         CouplingConfig {
-            force_scale: 0.0,
+            force_scale: -1.0,
             ..CouplingConfig::default()
         },
     )

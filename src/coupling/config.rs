@@ -1,17 +1,31 @@
-//! The coupling's own knobs and their validation.
+//! The coupling's own knobs, their validation, and the automatic force scale.
 
 use serde::{Deserialize, Serialize};
 
+use super::PowderPipeline;
 use super::contact_forces::LawForce;
 use crate::config::{non_negative, out_of_range, positive};
 use crate::error::PowderError;
+use crate::numerics::{DEFAULT_OVERLAP_BOUND, MAX_OVERLAP, force_scale_of};
+use crate::rapier::prelude::IntegrationParameters;
+
+/// The default radius mapping's jamming fraction, [`RadiusMapping::Jammed`]'s `phi_jam`: 0.45,
+/// below the ball solid fraction of any bed of balls, so that a bed reaches tablet densities
+/// with its granules short of `alpha = 1`. Rigid balls pack no looser than random loose
+/// packing, about 0.55 (Onoda and Liniger, Phys. Rev. Lett. 64 (1990) 2727); a polydisperse
+/// bed of unevenly shrinking granules stays near 0.5 (the default press's settles to 0.51).
+/// At a ball fraction of 0.5, `alpha_min` 0.5, relative density 0.9 then takes `alpha` 0.91;
+/// a `phi_jam` at the bed's own fraction would need `alpha` 1, and a bed whose granules reach
+/// it no longer yields. The press uses the same value.
+pub const DEFAULT_PHI_JAM: f64 = 0.45;
 
 /// A material registered with [`PowderPipeline::add_material`](super::PowderPipeline::add_material).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct MaterialId(pub usize);
 
 /// How alpha maps to the collider's effective contact radius:
-/// `r_eff = r0 (alpha_min / alpha)^beta`.
+/// `r_eff = r0 (alpha_min / alpha)^beta`. Defaults to `Jammed { phi_jam: 0.45 }`
+/// ([`DEFAULT_PHI_JAM`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RadiusMapping {
@@ -56,11 +70,18 @@ impl RadiusMapping {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CouplingConfig {
-    /// The stiffness scale `s`, > 0: the pressure uses the numerical modulus `s Y`, and a
+    /// The stiffness scale `s`, >= 0: the pressure uses the numerical modulus `s Y`, and a
     /// simulated force `F` stands for the physical force `F / s` (see the coupling's
-    /// "Stiffness scale"). Defaults to 1 (physical).
+    /// "Stiffness scale"). 0 derives it at every update from the registered granules and the
+    /// world's contact springs, by the rule of [`crate::numerics`]: `s = Pi k / (Y r)` with
+    /// `Pi` 0.05, `k = m/2 (2 pi f)^2`, `r`, `m` and `Y` the granules' mean initial radius,
+    /// mass and modulus, `f` the world's `contact_softness.natural_frequency`
+    /// ([`PowderPipeline::force_scale`] reads the one in use). Defaults to 0: overlaps near
+    /// `4 pi p Pi` of the radius at any granule size, where a fixed scale fits one size.
     pub force_scale: f64,
-    /// Alpha to effective contact radius. Defaults to [`RadiusMapping::Volume`].
+    /// Alpha to effective contact radius. Defaults to `Jammed { phi_jam: 0.45 }`
+    /// ([`DEFAULT_PHI_JAM`]): a bed of balls shrinking by volume jams near a relative
+    /// density of 0.6.
     pub radius_mapping: RadiusMapping,
     /// Relative radius change, >= 0, below which a collider is not resized (each resize costs
     /// the pair its contact recycling and a broad-phase refit). The return mapping counts a
@@ -97,14 +118,16 @@ pub struct CouplingConfig {
 impl Default for CouplingConfig {
     fn default() -> Self {
         CouplingConfig {
-            force_scale: 1.0,
-            radius_mapping: RadiusMapping::Volume,
+            force_scale: 0.0,
+            radius_mapping: RadiusMapping::Jammed {
+                phi_jam: DEFAULT_PHI_JAM,
+            },
             resize_tolerance: 1e-5,
             law_force: LawForce::Spring,
             return_mapping: true,
             relief_factor: 0.5,
             parallel_threshold: 2048,
-            max_overlap_warning: 0.05,
+            max_overlap_warning: MAX_OVERLAP,
         }
     }
 }
@@ -112,7 +135,7 @@ impl Default for CouplingConfig {
 impl CouplingConfig {
     /// Checks every field; the first one out of range is the error.
     pub fn validate(&self) -> Result<(), PowderError> {
-        positive("coupling.force_scale", self.force_scale)?;
+        non_negative("coupling.force_scale", self.force_scale)?;
         non_negative("coupling.resize_tolerance", self.resize_tolerance)?;
         if !(self.relief_factor > 0.0 && self.relief_factor <= 1.0) {
             return Err(out_of_range(
@@ -123,5 +146,42 @@ impl CouplingConfig {
         }
         positive("coupling.max_overlap_warning", self.max_overlap_warning)?;
         self.radius_mapping.validate()
+    }
+}
+
+impl PowderPipeline {
+    /// With the automatic force scale ([`CouplingConfig::force_scale`] 0 at construction),
+    /// derives it now from the registered granules and the contact frequency of `params`
+    /// (`contact_softness.natural_frequency`), and returns it; with a given scale, returns
+    /// that. Every update does this first; call it after registering the granules to read the
+    /// scale before the first step (to scale gravity or an actuator's force). With no granule
+    /// registered the scale is left as it was (0 before any).
+    ///
+    /// Errors: a contact frequency that is not > 0 while granules are registered.
+    pub fn resolve_force_scale(
+        &mut self,
+        params: &IntegrationParameters,
+    ) -> Result<f64, PowderError> {
+        if !self.auto_force_scale || self.handles.is_empty() {
+            return Ok(self.config.force_scale);
+        }
+        let f = params.contact_softness.natural_frequency as f64;
+        positive(
+            "integration_parameters.contact_softness.natural_frequency (the automatic force \
+             scale)",
+            f,
+        )?;
+        let (mut radius, mut mass, mut modulus) = (0.0, 0.0, 0.0);
+        for i in 0..self.handles.len() {
+            radius += self.r0[i];
+            mass += self.mass[i];
+            modulus += self.materials[self.material_of[i] as usize]
+                .material
+                .youngs_modulus;
+        }
+        let n = self.handles.len() as f64;
+        self.config.force_scale =
+            force_scale_of(radius / n, mass / n, modulus / n, f, DEFAULT_OVERLAP_BOUND);
+        Ok(self.config.force_scale)
     }
 }

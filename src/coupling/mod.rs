@@ -132,6 +132,8 @@ struct MaterialEntry {
 pub struct PowderPipeline {
     settings: Settings,
     config: CouplingConfig,
+    /// Whether `config.force_scale` is derived at each update (it was 0 at construction).
+    auto_force_scale: bool,
     materials: Vec<MaterialEntry>,
     frozen: bool,
     index: HandleIndex,
@@ -166,6 +168,7 @@ impl PowderPipeline {
         config.validate()?;
         Ok(PowderPipeline {
             settings,
+            auto_force_scale: config.force_scale == 0.0,
             config,
             materials: Vec::new(),
             frozen: false,
@@ -195,7 +198,8 @@ impl PowderPipeline {
         &self.settings
     }
 
-    /// The coupling knobs.
+    /// The coupling knobs (with the automatic force scale, `force_scale` is the one the last
+    /// update used).
     pub fn config(&self) -> &CouplingConfig {
         &self.config
     }
@@ -334,6 +338,7 @@ impl PowderPipeline {
         } else {
             self.drop_removed(colliders)
         };
+        self.resolve_force_scale(params)?;
         let GatherOutput {
             boundary,
             max_overlap,

@@ -1,4 +1,5 @@
-//! The plugin's read-only queries: per granule, per boundary collider, for the whole set.
+//! The plugin's read-only queries: per granule, per boundary collider, for the whole set, and
+//! the force scale between simulated and physical forces.
 
 use super::{GranuleInfo, MaterialId, PowderPipeline, StepReport, Totals};
 use crate::coupling::contact_forces::BoundaryForce;
@@ -69,12 +70,44 @@ impl PowderPipeline {
         &self.boundary
     }
 
-    /// The force the granules exerted on one non-granule collider at the last update, N.
+    /// The force the granules exerted on one non-granule collider at the last update, N
+    /// (simulated: [`physical_force_on`](Self::physical_force_on) divides it by `s`).
     pub fn force_on(&self, collider: ColliderHandle) -> [f64; 3] {
         self.boundary
             .iter()
             .find(|b| b.collider == collider)
             .map_or([0.0; 3], |b| b.force)
+    }
+
+    /// The physical force the granules exerted on one non-granule collider at the last
+    /// update, N: [`force_on`](Self::force_on) over the force scale `s`.
+    pub fn physical_force_on(&self, collider: ColliderHandle) -> [f64; 3] {
+        self.force_on(collider).map(|f| self.to_physical_force(f))
+    }
+
+    /// The stiffness scale `s` in use: [`CouplingConfig::force_scale`](super::CouplingConfig::force_scale),
+    /// or with the automatic scale the one the last update (or
+    /// [`resolve_force_scale`](Self::resolve_force_scale)) derived, 0 before.
+    pub fn force_scale(&self) -> f64 {
+        self.config.force_scale
+    }
+
+    /// A physical force, N (an actuator's, a body's weight), as the simulated force to apply:
+    /// `s F`. Contact forces are simulated forces, so a force applied unscaled weighs `1 / s`
+    /// times too much against them.
+    pub fn to_simulated_force(&self, force_n: f64) -> f64 {
+        self.force_scale() * force_n
+    }
+
+    /// A simulated force as the physical force it stands for, N: `F / s`.
+    pub fn to_physical_force(&self, simulated: f64) -> f64 {
+        simulated / self.force_scale()
+    }
+
+    /// The world gravity for a physical `gravity_m_per_s2`: `s g`, so that weights keep their
+    /// physical proportion to the contact forces.
+    pub fn simulated_gravity(&self, gravity_m_per_s2: f64) -> f64 {
+        self.force_scale() * gravity_m_per_s2
     }
 
     /// Whole-set figures.

@@ -4,11 +4,8 @@
 use std::f64::consts::PI;
 
 use super::config::{PressConfig, SizeDistribution};
+use crate::numerics::{self, DEFAULT_OVERLAP_BOUND as OVERLAP_BOUND};
 use crate::rng::SplitMix;
-
-/// The overlap bound `Pi = s Y r / k` the automatic force scale sets (see
-/// [`PressConfig::auto_force_scale`]).
-const OVERLAP_BOUND: f64 = 5e-2;
 
 impl PressConfig {
     /// The granule radii, m, in placement order (deterministic in the seed).
@@ -54,15 +51,19 @@ impl PressConfig {
     /// A force scale that keeps overlaps small: with `Pi = s Y r / (m/2 (2 pi f)^2)` the
     /// contact spring's compliance against the granule's modulus, a granule at pressure `p`
     /// overlaps its contacts by about `delta / r = 4 pi p Pi` summed over them. This returns
-    /// the `s` giving `Pi = 5e-2` for the mean granule, which keeps the mean overlap near
-    /// 0.1% of the radius at D 0.9 (`docs/press.md`). A larger `Pi` makes the simulated
-    /// forces larger against the granules' inertia (more quasi-static) and the overlaps
-    /// larger; the overlaps' share of the compact's volume is then the error of D.
+    /// the `s` giving `Pi = 5e-2` for the mean granule ([`numerics::force_scale`], the rule
+    /// of [`crate::numerics`]), which keeps the mean overlap near 0.1% of the radius at D 0.9
+    /// (`docs/press.md`). A larger `Pi` makes the simulated forces larger against the
+    /// granules' inertia (more quasi-static) and the overlaps larger; the overlaps' share of
+    /// the compact's volume is then the error of D.
     pub fn auto_force_scale(&self) -> f64 {
         let r = 1e-3 * self.granules.mean_radius_mm;
-        let m = self.material.alpha_min * self.material.solid_density * 4.0 / 3.0 * PI * r.powi(3);
-        let k = 0.5 * m * (2.0 * PI * self.numerics.contact_frequency_hz).powi(2);
-        OVERLAP_BOUND * k / (self.material.youngs_modulus * r)
+        numerics::force_scale(
+            r,
+            &self.material,
+            self.numerics.contact_frequency_hz,
+            OVERLAP_BOUND,
+        )
     }
 
     /// The force scale a press built from this configuration runs at:
@@ -132,5 +133,23 @@ fn steps_over(n: usize, k: f64) -> usize {
     match n {
         0 => 0,
         n => ((n as f64 / k).round() as usize).max(1),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PressConfig;
+
+    /// The default scene's automatic force scale, bit for bit: 3.7147999965133594e-5, the
+    /// bits of `OVERLAP_BOUND * k / (Y r)` with `k = 0.5 m (2 pi f)^2` and
+    /// `m = alpha_min rho_s 4 / 3 pi r^3` evaluated in that order.
+    #[test]
+    fn default_force_scale_is_unchanged() {
+        let config = PressConfig::from_ron_file("assets/punch_press.ron").unwrap();
+        assert_eq!(config.force_scale().to_bits(), 0x3f0379eb8f484476);
+        assert_eq!(
+            PressConfig::default().force_scale().to_bits(),
+            0x3f0379eb8f484476
+        );
     }
 }
