@@ -89,7 +89,7 @@ use handle_index::HandleIndex;
 use rescale::ShapeKind;
 
 pub use crate::law::ContactLoad;
-pub use config::{CouplingConfig, MaterialId, RadiusMapping};
+pub use config::{CouplingConfig, DEFAULT_PHI_JAM, MaterialId, RadiusMapping};
 pub use contact_forces::{BoundaryForce, LawForce};
 pub use report::{GranuleInfo, OverlapWarning, StepReport, Totals};
 pub use rescale::effective_radius;
