@@ -47,7 +47,7 @@
 //! | `dt`, `num_solver_iterations` | `dt`, 4 | their motion is integrated at the granules' small step |
 //! | `contact_softness`, `static_contact_softness` | `f`, `2 f`, damping ratio 1 ([`crate::scene::set_contact_frequency`]) | their contacts are the same stiff springs: they overlap little and ring at kHz |
 //! | `normalized_max_corrective_velocity` | the cap above | deep penetrations (a body dropped into another) are pushed apart faster |
-//! | `length_unit` | `2 r` | prediction distance, slop and recycling distance shrink to the granules' scale: a large body gets its predictive contacts late and may tunnel if it moves more than a few granule diameters a step |
+//! | `length_unit` | `2 r` | prediction distance (`0.02 L`), slop and recycling distance shrink to the granules' scale: a body that moves more than the prediction distance in a step meets its contacts late, overlapping them, unless CCD catches it |
 //! | gravity | `s g` ([`Numerics::world`]) | a weight in simulated units |
 //!
 //! Because contact forces are simulated forces (`s` times the physical ones), a body's weight
@@ -108,7 +108,8 @@ pub const DEFAULT_OVERLAP_BOUND: f64 = 5e-2;
 pub const MAX_OVERLAP: f64 = 5e-2;
 
 /// The largest contact overlap over the mean granule's `4 pi p Pi`: 2, the default press's
-/// (3.2% at 200 MPa against 1.6%).
+/// at its held points (3.2% at 200 MPa against 1.6%). An estimate, not a bound: the trade-off
+/// study's reference reached 2.8 with its punch moving at 269 MPa (`docs/tradeoff.md`).
 pub const LARGEST_OVERLAP_RATIO: f64 = 2.0;
 
 /// Substeps (`num_solver_iterations`) of a derived world: 4, the default press's; two move

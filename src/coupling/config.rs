@@ -10,13 +10,15 @@ use crate::numerics::{DEFAULT_OVERLAP_BOUND, MAX_OVERLAP, force_scale_of};
 use crate::rapier::prelude::IntegrationParameters;
 
 /// The default radius mapping's jamming fraction, [`RadiusMapping::Jammed`]'s `phi_jam`: 0.45,
-/// below the ball solid fraction of any bed of balls, so that a bed reaches tablet densities
-/// with its granules short of `alpha = 1`. Rigid balls pack no looser than random loose
-/// packing, about 0.55 (Onoda and Liniger, Phys. Rev. Lett. 64 (1990) 2727); a polydisperse
-/// bed of unevenly shrinking granules stays near 0.5 (the default press's settles to 0.51).
-/// At a ball fraction of 0.5, `alpha_min` 0.5, relative density 0.9 then takes `alpha` 0.91;
-/// a `phi_jam` at the bed's own fraction would need `alpha` 1, and a bed whose granules reach
-/// it no longer yields. The press uses the same value.
+/// below the ball solid fraction a bed of balls keeps under load, so that the bed reaches
+/// tablet densities with its granules short of `alpha = 1`. Frictional balls pack no looser
+/// than random loose packing, about 0.55 (Onoda and Liniger, Phys. Rev. Lett. 64 (1990)
+/// 2727); a die's walls and uneven shrinking take a bed lower (the default press's settles to
+/// 0.51 and stays near 0.5). With `alpha_min` 0.5, relative density 0.9 takes `alpha` 0.91
+/// at a ball fraction of 0.5 and 0.83 at 0.6 (`D = phi (alpha / alpha_min)^(3 beta)
+/// alpha_min`). A `phi_jam` at the bed's own fraction needs `alpha` 1, where granules stop
+/// shrinking: with 0.5-0.55 the press's held load fell as the density passed 0.86
+/// (`docs/validation.md`). The press uses 0.45 too.
 pub const DEFAULT_PHI_JAM: f64 = 0.45;
 
 /// A material registered with [`PowderPipeline::add_material`](super::PowderPipeline::add_material).
@@ -80,8 +82,8 @@ pub struct CouplingConfig {
     /// `4 pi p Pi` of the radius at any granule size, where a fixed scale fits one size.
     pub force_scale: f64,
     /// Alpha to effective contact radius. Defaults to `Jammed { phi_jam: 0.45 }`
-    /// ([`DEFAULT_PHI_JAM`]): a bed of balls shrinking by volume jams near a relative
-    /// density of 0.6.
+    /// ([`DEFAULT_PHI_JAM`]), which reaches tablet densities; balls shrinking by volume
+    /// ([`RadiusMapping::Volume`]) jam below a relative density of 0.64.
     pub radius_mapping: RadiusMapping,
     /// Relative radius change, >= 0, below which a collider is not resized (each resize costs
     /// the pair its contact recycling and a broad-phase refit). The return mapping counts a
