@@ -137,7 +137,10 @@ impl Default for CouplingConfig {
 impl CouplingConfig {
     /// Checks every field; the first one out of range is the error.
     pub fn validate(&self) -> Result<(), PowderError> {
-        non_negative("coupling.force_scale", self.force_scale)?;
+        // 0 is the automatic scale; any other value must be a scale.
+        if self.force_scale != 0.0 {
+            positive("coupling.force_scale", self.force_scale)?;
+        }
         non_negative("coupling.resize_tolerance", self.resize_tolerance)?;
         if !(self.relief_factor > 0.0 && self.relief_factor <= 1.0) {
             return Err(out_of_range(
