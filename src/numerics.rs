@@ -89,7 +89,7 @@
 
 use std::f64::consts::PI;
 use std::fmt;
-use std::ops::Bound::{Excluded, Included};
+use std::ops::Bound::{Excluded, Included, Unbounded};
 
 use crate::config::{Material, in_range, non_negative, positive};
 use crate::coupling::CouplingConfig;
@@ -269,7 +269,7 @@ impl NumericsRequest {
 
     /// Checks every field read; the first one out of range is the error.
     pub fn validate(&self) -> Result<(), PowderError> {
-        let open = (Excluded(0.0), std::ops::Bound::Unbounded);
+        let open = (Excluded(0.0), Unbounded);
         in_range("numerics.radius_m", self.radius_m, open, " m")?;
         in_range(
             "numerics.material.alpha_min",

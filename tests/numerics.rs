@@ -166,6 +166,50 @@ fn a_scene_of_your_own_compacts_within_the_overlap_bound() {
     assert!((30.0..150.0).contains(&pressure_mpa), "{pressure_mpa} MPa");
 }
 
+/// `CouplingConfig::default()`'s force scale follows the registered granules and the world's
+/// contact frequency; a given scale is kept.
+#[test]
+fn the_automatic_force_scale_follows_the_world() {
+    let r: Real = 0.01;
+    let mut w = common::world(5e-4, 400.0, 0.0);
+    let mut powder = PowderPipeline::new(Settings::default(), CouplingConfig::default()).unwrap();
+    let material = powder.add_material(Material::default()).unwrap();
+    assert_eq!(
+        powder
+            .resolve_force_scale(&w.integration_parameters)
+            .unwrap(),
+        0.0
+    );
+    let (_, ball) = common::ball(&mut w, r, [0.0, r, 0.0]);
+    powder
+        .add_granule(ball, material, &mut w.colliders, &mut w.bodies)
+        .unwrap();
+    let s = powder
+        .resolve_force_scale(&w.integration_parameters)
+        .unwrap();
+    // 0.05 x 0.5 m (2 pi 400 Hz)^2 / (Y r), m = 0.5 x 1560 x 4/3 pi r^3: 1.63e-6.
+    let expected = numerics::force_scale(r as f64, &Material::default(), 400.0, 0.05);
+    assert!((s / expected - 1.0).abs() < 1e-6, "{s} against {expected}");
+    assert_eq!(powder.force_scale(), s);
+    assert_eq!(powder.to_simulated_force(2.0), 2.0 * s);
+    assert_eq!(powder.simulated_gravity(9.81), 9.81 * s);
+    // Twice the frequency, four times the spring: four times the scale.
+    rapier_powder::scene::set_contact_frequency(&mut w.integration_parameters, 800.0, 1.0);
+    common::step(&mut w, &mut powder);
+    assert!((powder.force_scale() / s - 4.0).abs() < 1e-9);
+    rapier_powder::scene::set_contact_frequency(&mut w.integration_parameters, 0.0, 1.0);
+    let e = powder.update_world(&mut w).unwrap_err();
+    assert!(e.to_string().contains("natural_frequency"), "{e}");
+    // A given scale is kept whatever the world.
+    let mut fixed = PowderPipeline::new(Settings::default(), common::jammed_coupling()).unwrap();
+    assert_eq!(
+        fixed
+            .resolve_force_scale(&w.integration_parameters)
+            .unwrap(),
+        1e-4
+    );
+}
+
 #[test]
 fn the_check_flags_rapier_s_defaults() {
     let request = NumericsRequest::default();
