@@ -169,7 +169,8 @@ fn fill_world(config: &PressConfig) -> PhysicsWorld {
             .unwrap_or(n.contact_frequency_hz),
         n.contact_damping_ratio,
     );
-    ip.normalized_max_corrective_velocity = 1000.0;
+    ip.normalized_max_corrective_velocity =
+        crate::numerics::NORMALIZED_MAX_CORRECTIVE_VELOCITY as Real;
     world.gravity = Vector::new(0.0, -9.81, 0.0);
     world
 }

@@ -27,10 +27,8 @@ const SHALLOW_BALL_FRACTION: f64 = 0.6;
 /// spare.
 const MAX_EJECTION_ACCEL_STEPS: usize = 100_000;
 
-/// The largest `2 pi f dt / substeps` the press accepts for compression (see
-/// [`NumericsConfig::contact_frequency_hz`](super::NumericsConfig::contact_frequency_hz)):
-/// beyond it a substep does not resolve the contact spring and the held load depends on dt.
-const MAX_SPRING_PHASE: f64 = 12.0;
+// The largest `2 pi f dt / substeps` the press accepts for compression.
+use crate::numerics::MAX_SPRING_PHASE;
 
 impl PressConfig {
     /// Checks every field, and that the granules fit in the die; the first field out of
