@@ -9,9 +9,10 @@
 //! | quantity | formula | unit |
 //! |---|---|---|
 //! | pair normal force | `F_ij = sum_solver_contacts impulse / dt` | N |
-//! | pair elastic force | `S_ij = k_ij delta_ij`, `delta_ij` the overlap at the end of the step | N |
+//! | pair elastic force | `S_ij = sum_p k_p delta_p` over the pair's solver contacts `p`, `delta_p = max(0, -(x2 - x1) . n)` the point's overlap at the end of the step; two balls: `k_ij delta_ij`, `delta_ij = r_i + r_j - |c_i - c_j|` | N |
 //! | granule force sum | `F_i = sum_j S_ij` ([`LawForce::Spring`], default) or `sum_j F_ij` ([`LawForce::Impulse`]), compression positive | N |
-//! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`) | N/m |
+//! | point stiffness | `k_p = r_p (2 pi f)^2`, `r_p = 1 / (n . (M1^-1 + M2^-1) n + t1 . I1^-1 t1 + t2 . I2^-1 t2)` the point's projected mass, `t = (x_p - c) x n` (no terms for a fixed or kinematic side) | N/m |
+//! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`): the spring of two balls' one point, and the relief's | N/m |
 //! | relief stiffness | `K_i = kappa sum_j k_ij (1 + [j is a granule])`, `kappa` = [`CouplingConfig::relief_factor`](crate::CouplingConfig::relief_factor) | N/m |
 //! | overlap | `r_i + r_j - |c_i - c_j|` for two balls, else `max(0, -(x2 - x1) . n)` of the solver contact points; over the smaller granule radius | - |
 //! | force on a boundary collider | `sum (impulse n + friction impulse) / dt` (friction: substeps x the last substep's, see below) | N |
@@ -21,7 +22,15 @@
 //! points referenced by the manifold's `solver_contacts` were solved this step (others may
 //! hold stale impulses); contacts with a fixed body use `static_contact_softness`, all others
 //! (kinematic punches included) `contact_softness`. The frequency `f` is the softness's
-//! natural frequency. Rapier's soft contact is the spring `k_ij` with a dashpot
+//! natural frequency. Each solver contact is its own soft constraint, whose compliance is
+//! `cfm_coeff / r_p` (`SpringCoefficients::cfm_coeff`), with `r_p` built from the bodies'
+//! effective inverse masses and world inverse inertias and the point's lever arms
+//! `ContactData::solver_dp1`, `solver_dp2` (frozen at the pair's last full narrow-phase
+//! update): a spring `k_p` per point. A face resting on a face holds up to four solver contacts
+//! in a manifold (a capsule on a floor may hold two at one spot), and their lever arms make
+//! each point softer than the pair's reduced mass would: the four points of a cuboid of half
+//! extents 1.2 : 0.6 : 0.9 resting on another add up to 0.73 of `m_eff (2 pi f)^2`
+//! (tests/shape_statics.rs reads a column of each shape to its weight). Rapier's soft contact is the spring `k_ij` with a dashpot
 //! `2 zeta sqrt(k_ij m_eff)` (`SpringCoefficients::cfm_coeff`): at rest `F_ij = S_ij`, and while
 //! the bed is squeezed `F_ij` also carries the dashpot's share, which grows with the squeeze
 //! rate. The law is rate independent, so it reads `S_ij` by default: fed `F_ij`, the granules
@@ -53,7 +62,7 @@
 
 use crate::rapier::geometry::{ColliderHandle, ColliderSet, ContactPair, NarrowPhase};
 use crate::rapier::math::{Real, Vector};
-use crate::rapier::prelude::{FrictionModel, IntegrationParameters, RigidBodySet};
+use crate::rapier::prelude::{FrictionModel, IntegrationParameters, RigidBodyHandle, RigidBodySet};
 use serde::{Deserialize, Serialize};
 
 use super::handle_index::{HandleIndex, NONE};
@@ -172,8 +181,27 @@ fn read_pair(
         (Some(a), Some(b)) => granules.reach[a].is_finite() && granules.reach[b].is_finite(),
         _ => false,
     };
+    // Every other pair reads each solver contact's own spring (see `point_compliance`): a
+    // face or an edge resting on another touches at several points, whose lever arms make
+    // each point's spring softer than the pair's reduced mass would.
+    let mut sides: Option<[InverseMass; 2]> = None;
+    let mut spring_sum = 0.0f64;
     for manifold in pair.solver_manifolds() {
         let normal: Vector = manifold.data.normal;
+        let sides = match (balls, sides) {
+            (true, _) => None,
+            (false, Some(s)) => Some(s),
+            (false, None) => {
+                let attached1 = manifold.data.relative_dominance > 0;
+                let attached2 = manifold.data.relative_dominance < 0;
+                let s = [
+                    InverseMass::of(bodies, manifold.data.rigid_body1, attached1),
+                    InverseMass::of(bodies, manifold.data.rigid_body2, attached2),
+                ];
+                sides = Some(s);
+                Some(s)
+            }
+        };
         let mut first_point = true;
         for contact in &manifold.data.solver_contacts {
             let id = contact.contact_indices()[0] as usize;
@@ -203,10 +231,18 @@ fn read_pair(
             // the predictive contacts that carry nothing (the spring reading needs every
             // penetration).
             pushes |= j > 0.0;
-            if (j > 0.0 || cx.spring) && !balls {
+            if let (Some([s1, s2]), true) = (sides, j > 0.0 || cx.spring) {
                 let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
                 let separation = (p2 - p1).dot(normal) as f64;
                 deepest = deepest.max(-separation);
+                if cx.spring && separation < 0.0 {
+                    // The point's projected mass `r_p`; its spring is `r_p (2 pi f)^2`, the
+                    // frequency applied once the pair's softness is known.
+                    let compliance = point_compliance(&s1, &s2, normal, &point.data);
+                    if compliance > 0.0 {
+                        spring_sum -= separation / compliance;
+                    }
+                }
             }
         }
     }
@@ -256,16 +292,22 @@ fn read_pair(
     } else {
         m1 * m2 / (m1 + m2)
     };
-    let k = m_eff
-        * if fixed1 || fixed2 {
-            omega_static
-        } else {
-            omega_dynamic
-        };
-    // The spring's elastic force: what the contact carries at rest, without the dashpot's
-    // share of a moving contact (Rapier's soft contact is the spring `k` and the dashpot
-    // `2 zeta sqrt(k m_eff)`, see `SpringCoefficients::cfm_coeff`).
-    let law_force = if cx.spring { k * deepest } else { normal_force };
+    let omega = if fixed1 || fixed2 {
+        omega_static
+    } else {
+        omega_dynamic
+    };
+    let k = m_eff * omega;
+    // The springs' elastic force: what the contacts carry at rest, without the dashpot's
+    // share of a moving contact (Rapier's soft contact is a spring and the dashpot
+    // `2 zeta sqrt(k m_eff)`, see `SpringCoefficients::cfm_coeff`). Two balls touch at one
+    // point on the line of their centres, whose spring is `k`; any other pair sums its
+    // points' springs.
+    let law_force = match (cx.spring, balls) {
+        (false, _) => normal_force,
+        (true, true) => k * deepest,
+        (true, false) => omega * spring_sum,
+    };
     let relief = if g1.is_some() && g2.is_some() {
         2.0 * cx.relief_factor * k
     } else {
@@ -295,6 +337,75 @@ fn read_pair(
         overlap,
         boundary,
     })
+}
+
+/// One side of a contact as the solver sees it: its inverse mass per axis and its world
+/// inverse inertia (zero for a fixed, sleeping or world-attached body, as in Rapier 0.36.1's
+/// `SolverBodies`), in f64.
+#[derive(Debug, Clone, Copy, Default)]
+struct InverseMass {
+    linear: [f64; 3],
+    /// The symmetric inverse inertia `m11, m12, m13, m22, m23, m33`, 1/(kg m^2).
+    angular: [f64; 6],
+}
+
+impl InverseMass {
+    fn of(
+        bodies: &RigidBodySet,
+        handle: Option<RigidBodyHandle>,
+        world_attached: bool,
+    ) -> InverseMass {
+        let Some(rb) = handle
+            .filter(|_| !world_attached)
+            .and_then(|h| bodies.get(h))
+        else {
+            return InverseMass::default();
+        };
+        if !(rb.is_dynamic() || rb.is_kinematic()) || rb.is_sleeping() {
+            return InverseMass::default();
+        }
+        let mp = rb.mass_properties();
+        let im = mp.effective_inv_mass.to_array();
+        let ii = &mp.effective_world_inv_inertia;
+        InverseMass {
+            linear: im.map(|v| v as f64),
+            angular: [ii.m11, ii.m12, ii.m13, ii.m22, ii.m23, ii.m33].map(|v| v as f64),
+        }
+    }
+
+    /// `n . (im n) + t . (I^-1 t)` for the lever arm `arm` (`t = arm x n`).
+    fn along(&self, n: [f64; 3], arm: [f64; 3]) -> f64 {
+        let t = [
+            arm[1] * n[2] - arm[2] * n[1],
+            arm[2] * n[0] - arm[0] * n[2],
+            arm[0] * n[1] - arm[1] * n[0],
+        ];
+        let [m11, m12, m13, m22, m23, m33] = self.angular;
+        let linear: f64 = (0..3).map(|i| self.linear[i] * n[i] * n[i]).sum();
+        linear
+            + m11 * t[0] * t[0]
+            + m22 * t[1] * t[1]
+            + m33 * t[2] * t[2]
+            + 2.0 * (m12 * t[0] * t[1] + m13 * t[0] * t[2] + m23 * t[1] * t[2])
+    }
+}
+
+/// The inverse of a solver contact's projected mass `r_p`, 1/kg: what Rapier 0.36.1's
+/// contact constraint builds from the bodies' inverse masses and inertias and the point's
+/// lever arms (`ContactData::solver_dp1`, `solver_dp2`, frozen at the pair's last full
+/// narrow-phase update). Its soft constraint is a spring `r_p (2 pi f)^2` per point
+/// (`SpringCoefficients::cfm_coeff`: the compliance is `cfm_coeff / r_p`), so the points of
+/// one face share a load in proportion to their projected masses, not equally.
+fn point_compliance(
+    s1: &InverseMass,
+    s2: &InverseMass,
+    normal: Vector,
+    data: &crate::rapier::geometry::ContactData,
+) -> f64 {
+    let n = normal.to_array().map(|v| v as f64);
+    let dp1 = data.solver_dp1.to_array().map(|v| v as f64);
+    let dp2 = data.solver_dp2.to_array().map(|v| v as f64);
+    s1.along(n, dp1) + s2.along(n, dp2)
 }
 
 /// How many pairs ahead the read pass asks for a pair's contact buffers.
