@@ -9,10 +9,10 @@
 //! | quantity | formula | unit |
 //! |---|---|---|
 //! | pair normal force | `F_ij = sum_solver_contacts impulse / dt` | N |
-//! | pair elastic force | `S_ij = sum_p k_p delta_p` over the pair's solver contacts `p`, `delta_p = max(0, -(x2 - x1) . n)` the point's overlap at the end of the step; two balls: `k_ij delta_ij`, `delta_ij = r_i + r_j - |c_i - c_j|` | N |
+//! | pair elastic force | a pair with a non-ball granule: `S_ij = sum_p k_p delta_p` over its solver contacts `p`, `delta_p = max(0, -(x2 - x1) . n)` the point's overlap at the end of the step; a ball granule's pair: `k_ij delta_ij`, `delta_ij = r_i + r_j - |c_i - c_j|` for two balls, else the deepest `delta_p` | N |
 //! | granule force sum | `F_i = sum_j S_ij` ([`LawForce::Spring`], default) or `sum_j F_ij` ([`LawForce::Impulse`]), compression positive | N |
 //! | point stiffness | `k_p = r_p (2 pi f)^2`, `r_p = 1 / (n . (M1^-1 + M2^-1) n + t1 . I1^-1 t1 + t2 . I2^-1 t2)` the point's projected mass, `t = (x_p - c) x n` (no terms for a fixed or kinematic side) | N/m |
-//! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`): the spring of two balls' one point, and the relief's | N/m |
+//! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`): a ball's one point (its own lever arm is along `n`), and the relief's | N/m |
 //! | relief stiffness | `K_i = kappa sum_j k_ij (1 + [j is a granule])`, `kappa` = [`CouplingConfig::relief_factor`](crate::CouplingConfig::relief_factor) | N/m |
 //! | overlap | `r_i + r_j - |c_i - c_j|` for two balls, else `max(0, -(x2 - x1) . n)` of the solver contact points; over the smaller granule radius | - |
 //! | force on a boundary collider | `sum (impulse n + friction impulse) / dt` (friction: substeps x the last substep's, see below) | N |
@@ -66,6 +66,7 @@ use crate::rapier::prelude::{FrictionModel, IntegrationParameters, RigidBodyHand
 use serde::{Deserialize, Serialize};
 
 use super::handle_index::{HandleIndex, NONE};
+use super::rescale::ShapeKind;
 
 /// Which normal force of a contact the law reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -110,6 +111,9 @@ pub(crate) struct GatherOutput {
 /// The per-granule inputs of the gather.
 pub(crate) struct GranuleView<'a> {
     pub(crate) index: &'a HandleIndex,
+    /// How each granule is rescaled: a ball, or another shape (whose pairs read each solver
+    /// contact's spring).
+    pub(super) shape: &'a [ShapeKind],
     pub(crate) mass: &'a [f64],
     pub(crate) radius: &'a [f64],
     /// World centres at this update, m.
@@ -181,17 +185,20 @@ fn read_pair(
         (Some(a), Some(b)) => granules.reach[a].is_finite() && granules.reach[b].is_finite(),
         _ => false,
     };
-    // Every other pair reads each solver contact's own spring (see `point_compliance`): a
-    // face or an edge resting on another touches at several points, whose lever arms make
-    // each point's spring softer than the pair's reduced mass would.
+    // A pair with a granule of another shape reads each solver contact's own spring (see
+    // `point_compliance`): a face or an edge resting on another touches at several points,
+    // whose lever arms make each point's spring softer than the pair's reduced mass would.
+    let scaled =
+        |g: Option<usize>| g.is_some_and(|i| matches!(granules.shape[i], ShapeKind::Scaled(_)));
+    let per_point = scaled(g1) || scaled(g2);
     let mut sides: Option<[InverseMass; 2]> = None;
     let mut spring_sum = 0.0f64;
     for manifold in pair.solver_manifolds() {
         let normal: Vector = manifold.data.normal;
-        let sides = match (balls, sides) {
-            (true, _) => None,
-            (false, Some(s)) => Some(s),
-            (false, None) => {
+        let sides = match (per_point, sides) {
+            (false, _) => None,
+            (true, Some(s)) => Some(s),
+            (true, None) => {
                 let attached1 = manifold.data.relative_dominance > 0;
                 let attached2 = manifold.data.relative_dominance < 0;
                 let s = [
@@ -231,11 +238,11 @@ fn read_pair(
             // the predictive contacts that carry nothing (the spring reading needs every
             // penetration).
             pushes |= j > 0.0;
-            if let (Some([s1, s2]), true) = (sides, j > 0.0 || cx.spring) {
+            if (j > 0.0 || cx.spring) && !balls {
                 let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
                 let separation = (p2 - p1).dot(normal) as f64;
                 deepest = deepest.max(-separation);
-                if cx.spring && separation < 0.0 {
+                if let (Some([s1, s2]), true) = (sides, cx.spring && separation < 0.0) {
                     // The point's projected mass `r_p`; its spring is `r_p (2 pi f)^2`, the
                     // frequency applied once the pair's softness is known.
                     let compliance = point_compliance(&s1, &s2, normal, &point.data);
@@ -300,13 +307,13 @@ fn read_pair(
     let k = m_eff * omega;
     // The springs' elastic force: what the contacts carry at rest, without the dashpot's
     // share of a moving contact (Rapier's soft contact is a spring and the dashpot
-    // `2 zeta sqrt(k m_eff)`, see `SpringCoefficients::cfm_coeff`). Two balls touch at one
-    // point on the line of their centres, whose spring is `k`; any other pair sums its
-    // points' springs.
-    let law_force = match (cx.spring, balls) {
+    // `2 zeta sqrt(k m_eff)`, see `SpringCoefficients::cfm_coeff`). A ball granule touches
+    // at one point on the line from its centre, whose spring is `k`; a pair with a granule
+    // of another shape sums its points' springs.
+    let law_force = match (cx.spring, per_point) {
         (false, _) => normal_force,
-        (true, true) => k * deepest,
-        (true, false) => omega * spring_sum,
+        (true, false) => k * deepest,
+        (true, true) => omega * spring_sum,
     };
     let relief = if g1.is_some() && g2.is_some() {
         2.0 * cx.relief_factor * k
@@ -630,10 +637,11 @@ mod tests {
             fn view(p: &PowderPipeline, skip: bool) -> GranuleView<'_> {
                 GranuleView {
                     index: &p.index,
+                    shape: &p.shape,
                     mass: &p.mass,
                     radius: &p.radius,
-                    centre: &p.centre,
-                    reach: &p.reach,
+                    centre: &p.next.centre,
+                    reach: &p.next.reach,
                     skip,
                 }
             }
@@ -692,7 +700,8 @@ mod tests {
                     }
                 }
             }
-            p.run_law(params.dt as f64).unwrap();
+            p.run_law(params.dt as f64, None).unwrap();
+            p.commit(true);
             p.rescale(&mut world.colliders, &mut world.bodies);
         }
         assert!(

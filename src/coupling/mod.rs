@@ -4,18 +4,22 @@
 //!
 //! ```text
 //! PhysicsPipeline::step ──> PowderPipeline::update
-//!                            1. drop granules whose collider was removed
+//!                            1. refresh: granule centres and reach (skip test of step 2)
 //!                            2. gather: narrow-phase solver contacts -> F_i, K_i per granule
 //!                            3. law: p_this = F_i / (4 pi r_i^2 s Y_i), coupled update (rayon)
-//!                            4. rescale: r_i = r0_i (alpha_min / alpha_i)^beta, mass fixed
+//!                            4. commit steps 1-3; drop granules whose collider was removed
+//!                            5. rescale: r_i = r0_i (alpha_min / alpha_i)^beta, mass fixed
 //! ```
+//!
+//! Steps 1 to 3 write into scratch buffers; an error in step 3 returns before the commit,
+//! so a failed update changes nothing.
 //!
 //! | file | what it holds |
 //! |---|---|
 //! | `mod.rs` | [`PowderPipeline`]: registration, the update's pipeline |
 //! | [`contact_forces`] | step 2, the gather: contact manifolds in, per-granule force sums out |
 //! | `config.rs` | [`CouplingConfig`], [`RadiusMapping`], [`MaterialId`] |
-//! | `rescale.rs` | step 4: [`effective_radius`] and the rescaled shapes |
+//! | `rescale.rs` | step 5: [`effective_radius`] and the rescaled shapes |
 //! | `report.rs`, `queries.rs` | [`StepReport`], [`GranuleInfo`], [`Totals`] and the queries |
 //!
 //! Step 3's maths, [`ContactLoad`], is pure `f64` and lives beside the law
@@ -154,9 +158,26 @@ pub struct PowderPipeline {
     reach: Vec<Real>,
     /// The gather's pair list, kept to reuse its allocation.
     candidates: Vec<[u32; 3]>,
+    /// What an update computes before it commits it (see [`PowderPipeline::update`]).
+    next: NextStep,
     boundary: Vec<BoundaryForce>,
     dropped_total: usize,
     last: StepReport,
+}
+
+/// The per-granule results of an update before it commits them: the refreshed centres,
+/// motions and reaches, the gathered sums, the stepped laws. A commit swaps each with the
+/// pipeline's own vector, so both allocations are reused from step to step and nothing is
+/// copied; an update that fails leaves them here, and the pipeline as it was.
+#[derive(Debug, Clone, Default)]
+struct NextStep {
+    centre: Vec<[Real; 3]>,
+    motion: Vec<Real>,
+    reach: Vec<Real>,
+    force: Vec<f64>,
+    stiffness: Vec<f64>,
+    state: Vec<GranuleState>,
+    p_this: Vec<f64>,
 }
 
 impl PowderPipeline {
@@ -184,6 +205,7 @@ impl PowderPipeline {
             motion: Vec::new(),
             reach: Vec::new(),
             candidates: Vec::new(),
+            next: NextStep::default(),
             boundary: Vec::new(),
             dropped_total: 0,
             last: StepReport::default(),
@@ -320,6 +342,12 @@ impl PowderPipeline {
 
     /// One update after a Rapier step: gather the contact forces, run the coupled law on
     /// every granule, rescale the colliders that changed.
+    ///
+    /// Atomic: the gather and the law write into scratch storage, committed only once every
+    /// granule's law has stepped. On an error (a law fed a non-finite pressure, see
+    /// [`GranuleState::step`]) every granule's state, force sums and radius, the colliders,
+    /// the boundary forces and the last report are as before the call, and granules whose
+    /// collider was removed are still to be dropped.
     pub fn update(&mut self, sets: RapierSets<'_>) -> Result<StepReport, PowderError> {
         let RapierSets {
             bodies,
@@ -327,13 +355,9 @@ impl PowderPipeline {
             narrow_phase,
             integration_parameters: params,
         } = sets;
-        // One pass over the granule colliders: the refresh also finds removed ones, and
-        // dropping them keeps the survivors' refreshed entries (the vectors are retained).
-        let dropped = if self.refresh_reach(colliders) {
-            0
-        } else {
-            self.drop_removed(colliders)
-        };
+        // One pass over the granule colliders: the refresh also finds removed ones, which
+        // are dropped once the update has committed (a removed granule's law is not run).
+        let all_present = self.refresh_reach(colliders);
         let GatherOutput {
             boundary,
             max_overlap,
@@ -343,10 +367,11 @@ impl PowderPipeline {
             &GatherContext {
                 granules: GranuleView {
                     index: &self.index,
+                    shape: &self.shape,
                     mass: &self.mass,
                     radius: &self.radius,
-                    centre: &self.centre,
-                    reach: &self.reach,
+                    centre: &self.next.centre,
+                    reach: &self.next.reach,
                     skip: true,
                 },
                 narrow_phase,
@@ -357,17 +382,24 @@ impl PowderPipeline {
                 relief_factor: self.config.relief_factor,
             },
             GranuleSums {
-                force: &mut self.force,
-                stiffness: &mut self.stiffness,
+                force: &mut self.next.force,
+                stiffness: &mut self.next.stiffness,
                 candidates: &mut self.candidates,
             },
         );
-        self.boundary = boundary;
 
         let dt = params.dt as f64;
-        if !self.frozen && dt > 0.0 {
-            self.run_law(dt)?;
+        let law_runs = !self.frozen && dt > 0.0;
+        if law_runs {
+            self.run_law(dt, (!all_present).then_some(&*colliders))?;
         }
+        self.commit(law_runs);
+        self.boundary = boundary;
+        let dropped = if all_present {
+            0
+        } else {
+            self.drop_removed(colliders)
+        };
         let resized = self.rescale(colliders, bodies);
 
         let mean_overlap = if overlap_count > 0 {
@@ -396,14 +428,30 @@ impl PowderPipeline {
         self.update(RapierSets::from_world(world))
     }
 
-    /// Step 1b: each granule's centre, the step's motion and its reach (see
-    /// [`contact_forces`]'s skip test). One pass over the granule colliders in registration
-    /// order. Returns whether every granule's collider is still in the set.
+    /// Step 1: each granule's centre, the step's motion and its reach (see
+    /// [`contact_forces`]'s skip test), into the next step's buffers, which it sizes for the
+    /// granules. One pass over the granule colliders in registration order. Returns whether
+    /// every granule's collider is still in the set.
     fn refresh_reach(&mut self, colliders: &ColliderSet) -> bool {
+        let n = self.handles.len();
+        let next = &mut self.next;
+        next.centre.resize(n, [Real::NAN; 3]);
+        next.motion.resize(n, Real::INFINITY);
+        next.reach.resize(n, Real::INFINITY);
+        next.force.resize(n, 0.0);
+        next.stiffness.resize(n, 0.0);
+        next.p_this.resize(n, 0.0);
+        if let Some(&fill) = self.state.first() {
+            next.state.resize(n, fill);
+        }
         let mut all_present = true;
-        for i in 0..self.handles.len() {
+        for i in 0..n {
             let Some(co) = colliders.get(self.handles[i]) else {
                 all_present = false;
+                // No centre: a removed granule is never skipped (and dropped after the law).
+                next.centre[i] = [Real::NAN; 3];
+                next.motion[i] = Real::INFINITY;
+                next.reach[i] = Real::INFINITY;
                 continue;
             };
             let c = co.position().translation.to_array();
@@ -414,9 +462,9 @@ impl PowderPipeline {
             // NaN (first update) compares false: such a granule is never skipped.
             let moved = if moved >= 0.0 { moved } else { Real::INFINITY };
             let recent = moved.max(self.motion[i]);
-            self.centre[i] = c;
-            self.motion[i] = moved;
-            self.reach[i] = match self.shape[i] {
+            next.centre[i] = c;
+            next.motion[i] = moved;
+            next.reach[i] = match self.shape[i] {
                 ShapeKind::Ball => co.contact_skin() + 2.0 * recent,
                 ShapeKind::Scaled(_) => Real::INFINITY,
             };
@@ -424,15 +472,48 @@ impl PowderPipeline {
         all_present
     }
 
-    /// Step 3: the coupled law on every granule, in parallel above the threshold. The result
-    /// does not depend on the thread count: every granule is independent.
-    fn run_law(&mut self, dt: f64) -> Result<(), PowderError> {
+    /// Makes the next step's buffers the pipeline's own (the stepped laws too when
+    /// `law_ran`); the pipeline's previous vectors become the next step's buffers.
+    fn commit(&mut self, law_ran: bool) {
+        let next = &mut self.next;
+        std::mem::swap(&mut self.centre, &mut next.centre);
+        std::mem::swap(&mut self.motion, &mut next.motion);
+        std::mem::swap(&mut self.reach, &mut next.reach);
+        std::mem::swap(&mut self.force, &mut next.force);
+        std::mem::swap(&mut self.stiffness, &mut next.stiffness);
+        if law_ran {
+            std::mem::swap(&mut self.state, &mut next.state);
+            std::mem::swap(&mut self.p_this, &mut next.p_this);
+        }
+    }
+
+    /// Step 3: the coupled law on every granule, in parallel above the threshold, from the
+    /// committed states and the gathered sums into the next step's states. The result does
+    /// not depend on the thread count: every granule is independent, and the error is that
+    /// of the first failing granule in registration order. With `removed` (some colliders
+    /// left the set) a granule whose collider is gone keeps its state: it is dropped next.
+    fn run_law(&mut self, dt: f64, removed: Option<&ColliderSet>) -> Result<(), PowderError> {
+        let parallel = self.handles.len() >= self.config.parallel_threshold;
         let materials = &self.materials;
-        let (force, stiffness, radius, r0) = (&self.force, &self.stiffness, &self.radius, &self.r0);
-        let material_of = &self.material_of;
+        let NextStep {
+            force,
+            stiffness,
+            state: next_state,
+            p_this: next_p_this,
+            ..
+        } = &mut self.next;
+        let (force, stiffness) = (&*force, &*stiffness);
+        let (radius, r0) = (&self.radius, &self.r0);
+        let (state, p_this) = (&self.state, &self.p_this);
+        let (material_of, handles) = (&self.material_of, &self.handles);
         let scale = self.config.force_scale;
         let return_mapping = self.config.return_mapping;
-        let work = |(i, (state, p_this)): (usize, (&mut GranuleState, &mut f64))| {
+        let work = |(i, (next, p_next)): (usize, (&mut GranuleState, &mut f64))| {
+            *next = state[i];
+            *p_next = p_this[i];
+            if removed.is_some_and(|c| c.get(handles[i]).is_none()) {
+                return Ok(());
+            }
             let entry = &materials[material_of[i] as usize];
             let granule = ContactLoad {
                 force: force[i],
@@ -443,26 +524,28 @@ impl PowderPipeline {
                 beta: entry.beta,
             };
             let p = if return_mapping {
-                granule.consistent_pressure(state, dt, &entry.params)
+                granule.consistent_pressure(next, dt, &entry.params)
             } else {
                 granule.pressure_at(radius[i])
             };
-            state.step(p, dt, &entry.params)?;
-            *p_this = p;
+            next.step(p, dt, &entry.params)?;
+            *p_next = p;
             Ok::<(), PowderError>(())
         };
-        if self.handles.len() >= self.config.parallel_threshold {
-            self.state
+        let first_error = if parallel {
+            next_state
                 .par_iter_mut()
-                .zip(self.p_this.par_iter_mut())
+                .zip(next_p_this.par_iter_mut())
                 .enumerate()
-                .try_for_each(work)
+                .filter_map(|g| work(g).err())
+                .find_first(|_| true)
         } else {
-            self.state
+            next_state
                 .iter_mut()
-                .zip(self.p_this.iter_mut())
+                .zip(next_p_this.iter_mut())
                 .enumerate()
-                .try_for_each(work)
-        }
+                .find_map(|g| work(g).err())
+        };
+        first_error.map_or(Ok(()), Err)
     }
 }

@@ -68,7 +68,7 @@ impl ShapeKind {
 }
 
 impl PowderPipeline {
-    /// Step 4: new radii from alpha; colliders whose radius moved past the tolerance are
+    /// Step 5: new radii from alpha; colliders whose radius moved past the tolerance are
     /// rescaled and their bodies woken. Mass is never touched (it is a fixed mass, so the
     /// inertia follows the new shape: `2/5 m r^2` for a ball).
     pub(super) fn rescale(

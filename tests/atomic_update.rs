@@ -1,0 +1,186 @@
+//! An update is atomic: when the law fails for one granule, no granule changes.
+//!
+//! A column of three compacting balls stands in a tube; a fourth ball, registered between
+//! the column's first and second, floats free beside it (no gravity) and is of a material
+//! with Young's modulus 1e-300 Pa, valid but so small that any load gives it an infinite
+//! pressure. Pushed into the tube's wall, it makes the law fail in the middle of the update
+//! (after the column's bottom ball, before the others). The failed update must leave every
+//! granule's figures, the laws' states, the boundary forces, the last report and the
+//! colliders' radii as they were, bit for bit; once the ball floats free again, the next
+//! update succeeds. Run on the serial and on the parallel (rayon) path.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
+mod common;
+
+use rapier_powder::rapier::math::{Real, Vector};
+use rapier_powder::rapier::prelude::*;
+use rapier_powder::{
+    CouplingConfig, GranuleInfo, Material, PowderError, PowderPipeline, Settings, StepReport,
+};
+
+const R: Real = 0.01;
+
+#[test]
+fn a_law_error_leaves_every_granule_as_it_was() {
+    for parallel_threshold in [usize::MAX, 1] {
+        failed_update_changes_nothing(parallel_threshold);
+    }
+}
+
+/// Everything the pipeline shows of its granules, as bits.
+#[derive(Debug, PartialEq)]
+struct Snapshot {
+    granules: Vec<[u64; 11]>,
+    colliders: Vec<ColliderHandle>,
+    boundary: Vec<(ColliderHandle, [u64; 4], usize)>,
+    report: StepReport,
+    radii: Vec<u64>,
+    dropped_total: usize,
+}
+
+fn bits(g: &GranuleInfo) -> [u64; 11] {
+    [
+        g.material.0 as u64,
+        g.alpha.to_bits(),
+        g.alpha_target.to_bits(),
+        g.pressure.average.to_bits(),
+        g.pressure.max_lower.to_bits(),
+        g.pressure.max.to_bits(),
+        g.p_this.to_bits(),
+        g.initial_radius.to_bits(),
+        g.radius.to_bits(),
+        g.contact_force.to_bits(),
+        g.mass.to_bits(),
+    ]
+}
+
+fn snapshot(p: &PowderPipeline, w: &PhysicsWorld) -> Snapshot {
+    let states: Vec<_> = p.states().to_vec();
+    let granules: Vec<_> = p.granules().map(|g| bits(&g)).collect();
+    // The laws' states are what the infos show.
+    for (s, g) in states.iter().zip(&granules) {
+        assert_eq!(s.alpha().to_bits(), g[1]);
+        assert_eq!(s.pressure().max.to_bits(), g[5]);
+    }
+    Snapshot {
+        granules,
+        colliders: p.colliders().to_vec(),
+        boundary: p
+            .boundary_forces()
+            .iter()
+            .map(|b| {
+                let [x, y, z] = b.force.map(f64::to_bits);
+                (
+                    b.collider,
+                    [x, y, z, b.normal_force_sum.to_bits()],
+                    b.contacts,
+                )
+            })
+            .collect(),
+        report: p.last_report().clone(),
+        radii: p
+            .colliders()
+            .iter()
+            .map(|&h| (w.colliders[h].shape().as_ball().unwrap().radius as f64).to_bits())
+            .collect(),
+        dropped_total: p.dropped_total(),
+    }
+}
+
+fn failed_update_changes_nothing(parallel_threshold: usize) {
+    let mut w = common::world(1e-3, 200.0, 9.81);
+    let floor = common::tube(&mut w, 1.02 * R, 8.0 * R);
+    let config = CouplingConfig {
+        force_scale: 1e-5,
+        parallel_threshold,
+        ..common::jammed_coupling()
+    };
+    let mut powder = PowderPipeline::new(Settings::default(), config).unwrap();
+    let soft = powder.add_material(Material::default()).unwrap();
+    let fragile = powder
+        .add_material(Material {
+            youngs_modulus: 1e-300,
+            ..Material::default()
+        })
+        .unwrap();
+    let mut add = |w: &mut PhysicsWorld, c, m| {
+        powder
+            .add_granule(c, m, &mut w.colliders, &mut w.bodies)
+            .unwrap()
+    };
+    let (_, c0) = common::ball(&mut w, R, [0.0, R, 0.0]);
+    add(&mut w, c0, soft);
+    // Beside the tube, clear of its wall (whose outer face is at x = 2.04 R).
+    let free = [4.0 * R, 3.0 * R, 0.0];
+    let (b1, c1) = w.insert(
+        RigidBodyBuilder::dynamic()
+            .translation(Vector::from(free))
+            .gravity_scale(0.0)
+            .can_sleep(false),
+        ColliderBuilder::ball(R).friction(0.0),
+    );
+    add(&mut w, c1, fragile);
+    for k in 1..3 {
+        let (_, c) = common::ball(&mut w, R, [0.0, R * (1.0 + 2.0 * k as Real), 0.0]);
+        add(&mut w, c, soft);
+    }
+    let label = format!("parallel_threshold {parallel_threshold}");
+    // The column settles and compacts for a few steps (its figures still move every step).
+    for _ in 0..15 {
+        common::step(&mut w, &mut powder);
+    }
+    assert!(
+        powder.granule(0).unwrap().alpha > 0.5,
+        "{label}: the column's bottom ball compacts"
+    );
+    assert_eq!(powder.granule(1).unwrap().contact_force, 0.0, "{label}");
+
+    // The fragile ball is pushed a fifth of its radius into the tube's wall.
+    let into_wall = Vector::new(2.04 * R + 0.8 * R, free[1], free[2]);
+    w.bodies[b1].set_translation(into_wall, true);
+    w.step();
+    let before = snapshot(&powder, &w);
+    let err = powder.update_world(&mut w).unwrap_err();
+    match err {
+        PowderError::NonFinite { quantity, value } => {
+            assert_eq!(quantity, "p_this", "{label}");
+            assert!(value.is_infinite(), "{label}: {value}");
+        }
+        other => panic!("{label}: expected a non-finite pressure, got {other:?}"),
+    }
+    let after = snapshot(&powder, &w);
+    for (k, (a, b)) in after.granules.iter().zip(&before.granules).enumerate() {
+        assert_eq!(
+            a, b,
+            "{label}: the failed update changed granule {k}'s figures"
+        );
+    }
+    assert_eq!(after.radii, before.radii, "{label}: collider radii");
+    assert_eq!(after.boundary, before.boundary, "{label}: boundary forces");
+    assert_eq!(after.report, before.report, "{label}: last report");
+    assert_eq!(
+        after, before,
+        "{label}: the failed update changed the pipeline"
+    );
+    // The floor's force is still the last successful update's: the column alone.
+    assert!(powder.force_on(floor)[1] < 0.0, "{label}");
+
+    // Floating free again, the fragile ball lets the next update through, and it steps
+    // every other granule.
+    w.bodies[b1].set_translation(Vector::from(free), true);
+    w.bodies[b1].set_linvel(Vector::ZERO, true);
+    w.step();
+    let report = powder
+        .update_world(&mut w)
+        .expect("the next update succeeds");
+    assert_eq!(report.granules, 4, "{label}");
+    let next = snapshot(&powder, &w);
+    for k in [0, 2, 3] {
+        assert_ne!(
+            next.granules[k], before.granules[k],
+            "{label}: granule {k} should have stepped"
+        );
+    }
+    let g1 = powder.granule(1).unwrap();
+    assert_eq!(g1.alpha, 0.5, "{label}: the fragile ball never compacted");
+    assert_eq!(g1.contact_force, 0.0, "{label}");
+}
