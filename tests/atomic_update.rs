@@ -6,8 +6,9 @@
 //! pressure. Pushed into the tube's wall, it makes the law fail in the middle of the update
 //! (after the column's bottom ball, before the others). The failed update must leave every
 //! granule's figures, the laws' states, the boundary forces, the last report and the
-//! colliders' radii as they were, bit for bit; once the ball floats free again, the next
-//! update succeeds. Run on the serial and on the parallel (rayon) path.
+//! colliders' radii as they were, bit for bit, and a granule whose collider was removed
+//! before the call still there; once the ball floats free again, the next update succeeds
+//! and drops it. Run on the serial and on the parallel (rayon) path.
 #![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
@@ -33,7 +34,7 @@ struct Snapshot {
     colliders: Vec<ColliderHandle>,
     boundary: Vec<(ColliderHandle, [u64; 4], usize)>,
     report: StepReport,
-    radii: Vec<u64>,
+    radii: Vec<Option<u64>>,
     dropped_total: usize,
 }
 
@@ -80,7 +81,10 @@ fn snapshot(p: &PowderPipeline, w: &PhysicsWorld) -> Snapshot {
         radii: p
             .colliders()
             .iter()
-            .map(|&h| (w.colliders[h].shape().as_ball().unwrap().radius as f64).to_bits())
+            .map(|&h| {
+                let ball = w.colliders.get(h)?.shape().as_ball()?;
+                Some((ball.radius as f64).to_bits())
+            })
             .collect(),
         dropped_total: p.dropped_total(),
     }
@@ -123,6 +127,15 @@ fn failed_update_changes_nothing(parallel_threshold: usize) {
         let (_, c) = common::ball(&mut w, R, [0.0, R * (1.0 + 2.0 * k as Real), 0.0]);
         add(&mut w, c, soft);
     }
+    // A fifth ball, floating on the other side, whose collider is removed before the failed
+    // update: it is still a granule after the failure, and dropped by the next update.
+    let (_, c4) = w.insert(
+        RigidBodyBuilder::dynamic()
+            .translation(Vector::new(-free[0], free[1], free[2]))
+            .gravity_scale(0.0),
+        ColliderBuilder::ball(R).friction(0.0),
+    );
+    add(&mut w, c4, soft);
     let label = format!("parallel_threshold {parallel_threshold}");
     // The column settles and compacts for a few steps (its figures still move every step).
     for _ in 0..15 {
@@ -137,6 +150,7 @@ fn failed_update_changes_nothing(parallel_threshold: usize) {
     // The fragile ball is pushed a fifth of its radius into the tube's wall.
     let into_wall = Vector::new(2.04 * R + 0.8 * R, free[1], free[2]);
     w.bodies[b1].set_translation(into_wall, true);
+    w.remove_collider(c4);
     w.step();
     let before = snapshot(&powder, &w);
     let err = powder.update_world(&mut w).unwrap_err();
@@ -161,6 +175,11 @@ fn failed_update_changes_nothing(parallel_threshold: usize) {
         after, before,
         "{label}: the failed update changed the pipeline"
     );
+    assert_eq!(
+        powder.len(),
+        5,
+        "{label}: the removed granule is not dropped yet"
+    );
     // The floor's force is still the last successful update's: the column alone.
     assert!(powder.force_on(floor)[1] < 0.0, "{label}");
 
@@ -172,7 +191,8 @@ fn failed_update_changes_nothing(parallel_threshold: usize) {
     let report = powder
         .update_world(&mut w)
         .expect("the next update succeeds");
-    assert_eq!(report.granules, 4, "{label}");
+    assert_eq!((report.granules, report.dropped), (4, 1), "{label}");
+    assert_eq!(powder.dropped_total(), 1, "{label}");
     let next = snapshot(&powder, &w);
     for k in [0, 2, 3] {
         assert_ne!(
