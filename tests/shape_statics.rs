@@ -43,6 +43,10 @@ struct Shape {
     points: usize,
     /// The rotations about x, y, z the body may make (see the module docs).
     rotations: [bool; 3],
+    /// Whether the floor is a polyhedron (the convex hull of its slab's corners) rather than
+    /// a cuboid: in the f64 build Parry gives a polyhedron resting face down on a cuboid a
+    /// contact normal 40 degrees off the vertical, which wedges the column in its channel.
+    polyhedron_floor: bool,
 }
 
 fn shapes() -> Vec<Shape> {
@@ -55,6 +59,7 @@ fn shapes() -> Vec<Shape> {
             channel: [1.25 * R, 0.95 * R],
             points: 4,
             rotations: [true; 3],
+            polyhedron_floor: false,
         },
         Shape {
             name: "capsule upright",
@@ -63,6 +68,7 @@ fn shapes() -> Vec<Shape> {
             channel: [0.75 * R, 0.75 * R],
             points: 1,
             rotations: [true; 3],
+            polyhedron_floor: false,
         },
         Shape {
             name: "capsule on its side",
@@ -71,6 +77,7 @@ fn shapes() -> Vec<Shape> {
             channel: [1.55 * R, 0.72 * R],
             points: 2,
             rotations: [true, false, false],
+            polyhedron_floor: false,
         },
         Shape {
             name: "cylinder upright",
@@ -79,26 +86,31 @@ fn shapes() -> Vec<Shape> {
             channel: [0.95 * R, 0.95 * R],
             points: 4,
             rotations: [false; 3],
+            polyhedron_floor: false,
         },
         Shape {
             // The convex hull of a box's corners (a polyhedron, not a cuboid, to Parry).
             name: "convex hull",
-            collider: || {
-                let (x, y, z) = (1.1 * R, 0.7 * R, 0.8 * R);
-                let corners: Vec<Vector> = (0..8)
-                    .map(|i| {
-                        let s = |b: usize| if i & b == 0 { -1.0 } else { 1.0 };
-                        Vector::new(s(1) * x, s(2) * y, s(4) * z)
-                    })
-                    .collect();
-                ColliderBuilder::convex_hull(&corners).expect("a box's corners have a hull")
-            },
+            collider: || hull_of_box([1.1 * R, 0.7 * R, 0.8 * R]),
             half_height: 0.7 * R,
             channel: [1.15 * R, 0.85 * R],
             points: 4,
             rotations: [true; 3],
+            polyhedron_floor: true,
         },
     ]
+}
+
+/// The convex hull of the corners of a box of these half extents (a polyhedron, not a
+/// cuboid, to Parry).
+fn hull_of_box([x, y, z]: [Real; 3]) -> ColliderBuilder {
+    let corners: Vec<Vector> = (0..8)
+        .map(|i| {
+            let s = |b: usize| if i & b == 0 { -1.0 } else { 1.0 };
+            Vector::new(s(1) * x, s(2) * y, s(4) * z)
+        })
+        .collect();
+    ColliderBuilder::convex_hull(&corners).expect("a box's corners have a hull")
 }
 
 #[test]
@@ -112,10 +124,26 @@ fn resting_columns_of_every_shape_read_the_weight_they_carry() {
 
 /// A channel of frictionless walls of inner half widths `[hx, hz]` along y from 0 to
 /// `height` with a floor at y = 0; returns the floor.
-fn channel(w: &mut PhysicsWorld, [hx, hz]: [Real; 2], height: Real) -> ColliderHandle {
+fn channel(
+    w: &mut PhysicsWorld,
+    [hx, hz]: [Real; 2],
+    height: Real,
+    polyhedron_floor: bool,
+) -> ColliderHandle {
     let t = R;
     let h = 0.5 * height;
-    let floor = common::wall(w, [hx + 2.0 * t, t, hz + 2.0 * t], [0.0, -t, 0.0]);
+    let slab = [hx + 2.0 * t, t, hz + 2.0 * t];
+    let floor = if polyhedron_floor {
+        let (_, c) = w.insert(
+            RigidBodyBuilder::fixed().translation(Vector::new(0.0, -t, 0.0)),
+            hull_of_box(slab)
+                .friction(0.0)
+                .friction_combine_rule(CoefficientCombineRule::Min),
+        );
+        c
+    } else {
+        common::wall(w, slab, [0.0, -t, 0.0])
+    };
     common::wall(w, [t, h, hz + 2.0 * t], [hx + t, h, 0.0]);
     common::wall(w, [t, h, hz + 2.0 * t], [-hx - t, h, 0.0]);
     common::wall(w, [hx, h, t], [0.0, h, hz + t]);
@@ -129,7 +157,12 @@ fn column(shape: &Shape, law_force: LawForce) {
     let hz: Real = 500.0;
     let mut w = common::world(5e-4, hz, G);
     let pitch = 2.0 * shape.half_height;
-    let floor = channel(&mut w, shape.channel, pitch * N as Real + 0.1);
+    let floor = channel(
+        &mut w,
+        shape.channel,
+        pitch * N as Real + 0.1,
+        shape.polyhedron_floor,
+    );
     // c0 = 0: the granules never compact, so the column is a pure statics problem.
     let material = Material {
         compressibility: 0.0,
