@@ -167,8 +167,8 @@ pub struct PowderPipeline {
 
 /// The per-granule results of an update before it commits them: the refreshed centres,
 /// motions and reaches, the gathered sums, the stepped laws. A commit swaps each with the
-/// pipeline's own vector, so both allocations are reused from step to step and nothing is
-/// copied; an update that fails leaves them here, and the pipeline as it was.
+/// pipeline's own vector (no copy), so both allocations are reused from step to step; an
+/// update that fails leaves them here, and the pipeline as it was.
 #[derive(Debug, Clone, Default)]
 struct NextStep {
     centre: Vec<[Real; 3]>,
