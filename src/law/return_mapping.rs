@@ -127,6 +127,54 @@ impl ContactLoad {
             }
             (b, fb) = (c, fc);
         }
+        // Against a stiff relief the last iterate can sit where the contacts are relieved
+        // to a pressure the law does not move at (`L(p(b)) = 0`, so `h(b) = -b`) although the
+        // root lies a hair from it: the bracket's other end, on the loaded side, then hands
+        // the law a pressure that moves it by about the root.
+        if b != 0.0 && fb == -b {
+            return self.pressure_at(radius_after(a));
+        }
         self.pressure_at(radius_after(b))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Material, Settings};
+
+    /// A granule whose contacts give up their whole load for a tiny shrink (a stiff relief
+    /// against a soft law) compacts by the consistent increment instead of sitting still: the
+    /// pressure handed to the law is never one at which it does not move while the root
+    /// says it should.
+    #[test]
+    fn a_stiff_relief_never_freezes_a_loaded_granule() {
+        let material = Material::default();
+        let settings = Settings {
+            pressure_avg_time: 0.0,
+            ..Settings::default()
+        };
+        let params = LawParams::new(&material, &settings).unwrap();
+        let state = GranuleState::new(&material);
+        let (r0, modulus) = (1e-3, 1e4);
+        let p0 = 0.02;
+        for stiffness in [1e2, 1e4, 1e6, 1e8, 1e10, 1e12] {
+            let load = ContactLoad {
+                force: p0 * 4.0 * std::f64::consts::PI * r0 * r0 * modulus,
+                stiffness,
+                radius: r0,
+                r0,
+                modulus,
+                beta: 0.4,
+            };
+            let p = load.consistent_pressure(&state, 1e-4, &params);
+            let mut stepped = state;
+            stepped.step(p, 1e-4, &params).unwrap();
+            assert!(
+                stepped.alpha_target() > state.alpha_target(),
+                "stiffness {stiffness}: p {p} leaves alpha at {}",
+                stepped.alpha_target()
+            );
+        }
     }
 }
