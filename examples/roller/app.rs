@@ -571,6 +571,7 @@ fn draw_map(
         .margin_top(60)
         .margin_bottom(60)
         .margin_right(20)
+        .top_x_label_area_size(18)
         .y_label_area_size(70)
         .caption("relative density", ("sans-serif", 16))
         .build_cartesian_2d(0.0..1.0, lo..hi)?;

@@ -20,7 +20,7 @@
 //!
 //! The roller is a dynamic cylinder whose axis lies across the track
 //! (along z). Its axle is towed along the track by a carriage moving at the drive speed,
-//! through a critically damped spring whose pull is capped at half the load; its spin is
+//! through a critically damped spring whose pull is capped at twice the load; its spin is
 //! free, so it **rolls**, turned by its friction with the layer, as a towed compactor drum
 //! or a wheel does (it slides only where the layer cannot hold it). A velocity set on the
 //! body each step would be a drive of unbounded force: where the layer ahead jams it would
@@ -339,7 +339,7 @@ pub struct Cell {
 /// Where a cell lies against the track.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Zone {
-    /// Wholly under the roller's length, within its travel.
+    /// Wholly under the roller's length, within the part of the track it travelled.
     Under,
     /// Beyond the roller's ends by at least a cell, within its travel.
     Beside,
@@ -413,6 +413,8 @@ pub struct Roller {
     /// Sum and count of the physical vertical force of the granules on the roller over the
     /// roll, N (the load it carries: equals the line load times the length at equilibrium).
     pub roll_reaction: (f64, usize),
+    /// How far along the track the roller's centre got, m.
+    pub rolled_to_m: f64,
     /// Largest overlap over the radius while the roller is on, and the steps that warned.
     pub max_overlap: f64,
     /// Steps whose overlap passed the coupling's warning bound.
@@ -426,8 +428,9 @@ pub const BALL_RADII: f64 = 3.0;
 /// a few milliseconds.
 const DRIVE_HZ: f64 = 50.0;
 
-/// The drive's largest pull along the track over the roller's load.
-const DRIVE_PULL: f64 = 0.5;
+/// The drive's largest pull along the track over the roller's load (a roller in its rut
+/// pushes a bow wave: half the load stalled it half way).
+const DRIVE_PULL: f64 = 2.0;
 
 /// Thickness of the tray's floor and walls, m: wide enough for a box on the rim.
 const WALL_M: f64 = 2e-3;
@@ -598,6 +601,7 @@ impl Roller {
             stage: Stage::Settle,
             roller_start_y: 0.0,
             roll_reaction: (0.0, 0),
+            rolled_to_m: f64::NEG_INFINITY,
             max_overlap: 0.0,
             overlap_warnings: 0,
         })
@@ -684,6 +688,7 @@ impl Roller {
             let reaction = self.powder.force_on(c)[1] / n.force_scale;
             self.roll_reaction.0 += reaction;
             self.roll_reaction.1 += 1;
+            self.rolled_to_m = self.rolled_to_m.max(self.roller_centre()[0]);
             progress(self);
             if target >= x_end && self.roller_centre()[0] >= x_end - 0.5 * r {
                 break;
@@ -833,6 +838,7 @@ impl Roller {
     /// Where a cell of the map lies against the track.
     pub fn zone(&self, cell: &Cell, cell_mm: f64) -> Zone {
         let (a, b) = self.scene.track_mm();
+        let b = b.min(1e3 * self.rolled_to_m);
         if cell.x_mm < a || cell.x_mm > b {
             return Zone::Other;
         }
