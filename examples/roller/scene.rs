@@ -9,7 +9,7 @@
 //! | quantity | rule | default scene |
 //! |---|---|---|
 //! | contact frequency `f` | the press's: stiff against a granule's inertia | 32 kHz |
-//! | time step `dt` | `2 pi f dt / substeps = 2.5` (the press's, converged) | 4.9e-5 s |
+//! | time step `dt` | `2 pi f dt / substeps = 2.5` (the press's, converged) | 4.97e-5 s |
 //! | contact spring `k` | `0.5 m (2 pi f)^2`, `m` the granule's mass | 1.8e3 N/m |
 //! | force scale `s` | the overlap bound `Pi = s Y r / k = 0.05` | 3.7e-5 |
 //! | length unit | the granule diameter | 0.6 mm |
