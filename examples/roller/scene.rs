@@ -32,6 +32,7 @@
 use std::error::Error;
 use std::f64::consts::PI;
 
+use rapier_powder::numerics;
 use rapier_powder::rapier::prelude::*;
 use rapier_powder::{CouplingConfig, Material, PowderPipeline, RadiusMapping, Settings};
 
@@ -77,24 +78,24 @@ pub struct Numerics {
     pub contact_stiffness_n_per_m: f64,
 }
 
-/// The numbers of docs/coupling.md for granules of radius `radius_m` of `material` on contact
-/// springs of `frequency_hz`: `k = 0.5 m (2 pi f)^2` with `m = alpha_min rho_s (4/3) pi r^3`,
-/// the force scale from the overlap bound, `s = Pi k / (Y r)`, the time step from
-/// `2 pi f dt / substeps = 2.5` at four substeps, the length unit the diameter.
+/// The numbers for granules of radius `radius_m` of `material` on contact springs of
+/// `frequency_hz`, by `rapier_powder::numerics`' rules: `k = 0.5 m (2 pi f)^2`, the force
+/// scale from the overlap bound `s = Pi k / (Y r)` ([`numerics::force_scale`]), the time step
+/// from `2 pi f dt / substeps = 2.5` at four substeps, the length unit the diameter.
 pub fn numerics(
     radius_m: f64,
     material: &Material,
     frequency_hz: f64,
     overlap_bound: f64,
 ) -> Numerics {
-    let mass = material.alpha_min * material.solid_density * 4.0 / 3.0 * PI * radius_m.powi(3);
+    let mass = numerics::granule_mass(radius_m, material);
     let k = 0.5 * mass * (2.0 * PI * frequency_hz).powi(2);
-    let substeps = 4;
+    let substeps = numerics::SUBSTEPS;
     Numerics {
         dt_s: 2.5 * substeps as f64 / (2.0 * PI * frequency_hz),
         substeps,
         contact_frequency_hz: frequency_hz,
-        force_scale: overlap_bound * k / (material.youngs_modulus * radius_m),
+        force_scale: numerics::force_scale(radius_m, material, frequency_hz, overlap_bound),
         length_unit_m: 2.0 * radius_m,
         contact_stiffness_n_per_m: k,
     }
