@@ -15,6 +15,8 @@
 #[path = "../examples/roller/app.rs"]
 mod app;
 #[allow(dead_code)]
+#[path = "../examples/roller/measure.rs"]
+mod measure;
 #[path = "../examples/roller/scene.rs"]
 mod scene;
 
@@ -113,7 +115,7 @@ fn mass_and_granule_count_are_conserved() {
         assert_eq!(co.mass(), g.mass as Real, "granule {:?}", g.collider);
     }
     // Every granule is counted in the maps once, before and after.
-    let count = |m: &[scene::Cell]| m.iter().map(|c| c.granules).sum::<usize>();
+    let count = |m: &[measure::Cell]| m.iter().map(|c| c.granules).sum::<usize>();
     assert_eq!(count(&o.settled), s.granules.0);
     assert_eq!(count(&o.after), s.granules.0);
 }

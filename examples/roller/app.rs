@@ -12,7 +12,8 @@ use rapier_powder::report::vtk::write_granules_vtk;
 use rapier_powder::report::{register_font, write_csv};
 use serde::Serialize;
 
-use crate::scene::{Cell, Numerics, Roller, RollerScene, Stage, Strip, Zone};
+use crate::measure::{Cell, Strip, Zone};
+use crate::scene::{Numerics, Roller, RollerScene, Stage};
 
 /// A roller driven across a layer of compactable granules in a tray: writes the layer's
 /// density map, a profile along the track, a PNG of the map and a summary.

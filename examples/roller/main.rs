@@ -27,6 +27,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 mod app;
+mod measure;
 mod scene;
 
 fn main() -> ExitCode {
