@@ -533,14 +533,8 @@ impl Roller {
 
     /// The granules' rms speed, m/s.
     fn rms_speed(&self) -> f64 {
-        let sum: f64 = self
-            .powder
-            .colliders()
-            .iter()
-            .filter_map(|&c| self.world.colliders[c].parent())
-            .map(|b| self.world.bodies[b].linvel().length_squared() as f64)
-            .sum();
-        (sum / self.powder.len().max(1) as f64).sqrt()
+        self.powder
+            .rms_speed(&self.world.bodies, &self.world.colliders)
     }
 
     /// Runs every stage, calling `progress` after each step.

@@ -4,7 +4,8 @@
 use super::{GranuleInfo, MaterialId, PowderPipeline, StepReport, Totals};
 use crate::coupling::contact_forces::BoundaryForce;
 use crate::law::GranuleState;
-use crate::rapier::geometry::ColliderHandle;
+use crate::rapier::dynamics::RigidBodySet;
+use crate::rapier::geometry::{ColliderHandle, ColliderSet};
 
 impl PowderPipeline {
     /// Number of granules.
@@ -30,6 +31,18 @@ impl PowderPipeline {
     /// The granule index of a collider, if it is a granule.
     pub fn index_of(&self, collider: ColliderHandle) -> Option<usize> {
         self.index.get(collider)
+    }
+
+    /// The granules' rms speed, m/s (of their bodies' linear velocities): how far a bed is
+    /// from rest, the settling criterion of a fill. 0 without granules.
+    pub fn rms_speed(&self, bodies: &RigidBodySet, colliders: &ColliderSet) -> f64 {
+        let sum: f64 = self
+            .handles
+            .iter()
+            .filter_map(|&c| colliders.get(c)?.parent())
+            .map(|b| bodies[b].linvel().length_squared() as f64)
+            .sum();
+        (sum / self.handles.len().max(1) as f64).sqrt()
     }
 
     /// The granule colliders, in registration order (the order of every per-granule query).

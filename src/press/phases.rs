@@ -113,14 +113,8 @@ impl Press {
 
     /// The granules' rms speed, m/s.
     fn rms_speed(&self) -> f64 {
-        let sum: f64 = self
-            .powder
-            .colliders()
-            .iter()
-            .filter_map(|&c| self.world.colliders[c].parent())
-            .map(|b| self.world.bodies[b].linvel().length_squared() as f64)
-            .sum();
-        (sum / self.granule_count as f64).sqrt()
+        self.powder
+            .rms_speed(&self.world.bodies, &self.world.colliders)
     }
 
     /// From compression on: gravity scaled with the forces, the compression's time step and
