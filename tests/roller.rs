@@ -10,6 +10,8 @@
 //! - no NaN in the scene's state or in any output file;
 //! - the example writes its files (and VTK on request) and leaves no scratch folder;
 //! - bad arguments are errors naming the argument, and write nothing.
+// With `f64`, Rapier's `Real` is `f64` and the casts to it are no-ops.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 
 #[allow(dead_code)]
 #[path = "../examples/roller/app.rs"]

@@ -21,6 +21,8 @@
 //! The scene and its numbers are in `scene.rs` (docs/roller.md has a run's figures). Bad
 //! arguments are errors naming the argument, its value and the allowed range (exit status 2,
 //! no output written).
+// With `f64`, Rapier's `Real` is `f64` and the casts to it are no-ops.
+#![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 
 use std::process::ExitCode;
 
