@@ -176,6 +176,9 @@ impl PowderPipeline {
              scale)",
             f,
         )?;
+        if self.auto_scale_at_hz == Some(f) {
+            return Ok(self.config.force_scale);
+        }
         let (mut radius, mut mass, mut modulus) = (0.0, 0.0, 0.0);
         for i in 0..self.handles.len() {
             radius += self.r0[i];
@@ -187,6 +190,7 @@ impl PowderPipeline {
         let n = self.handles.len() as f64;
         self.config.force_scale =
             force_scale_of(radius / n, mass / n, modulus / n, f, DEFAULT_OVERLAP_BOUND);
+        self.auto_scale_at_hz = Some(f);
         Ok(self.config.force_scale)
     }
 }

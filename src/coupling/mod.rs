@@ -138,6 +138,9 @@ pub struct PowderPipeline {
     config: CouplingConfig,
     /// Whether `config.force_scale` is derived at each update (it was 0 at construction).
     auto_force_scale: bool,
+    /// The contact frequency (Hz) the automatic scale was last derived at, `None` once the
+    /// granule set changes: the derivation sums over every granule, so it runs only then.
+    auto_scale_at_hz: Option<f64>,
     materials: Vec<MaterialEntry>,
     frozen: bool,
     index: HandleIndex,
@@ -190,6 +193,7 @@ impl PowderPipeline {
         Ok(PowderPipeline {
             settings,
             auto_force_scale: config.force_scale == 0.0,
+            auto_scale_at_hz: None,
             config,
             materials: Vec::new(),
             frozen: false,
@@ -291,6 +295,7 @@ impl PowderPipeline {
         let i = self.handles.len();
         self.index.insert(collider, i);
         self.handles.push(collider);
+        self.auto_scale_at_hz = None;
         self.material_of.push(material.0 as u32);
         self.state.push(GranuleState::new(&entry.material));
         self.shape.push(kind);
@@ -340,6 +345,7 @@ impl PowderPipeline {
         retain(&mut self.motion, &keep);
         retain(&mut self.reach, &keep);
         self.index.rebuild(&self.handles);
+        self.auto_scale_at_hz = None;
         self.dropped_total += dropped;
         dropped
     }
