@@ -21,9 +21,9 @@
 mod common;
 
 use approx::assert_relative_eq;
+use rapier_powder::LawForce;
 use rapier_powder::rapier::math::{Real, Vector};
 use rapier_powder::rapier::prelude::*;
-use rapier_powder::{CouplingConfig, LawForce, Material, Settings};
 
 const N: usize = 4;
 /// The length scale of the shapes, m (the balls' radius in the ball column).
@@ -163,21 +163,7 @@ fn column(shape: &Shape, law_force: LawForce) {
         pitch * N as Real + 0.1,
         shape.polyhedron_floor,
     );
-    // c0 = 0: the granules never compact, so the column is a pure statics problem.
-    let material = Material {
-        compressibility: 0.0,
-        ..Material::default()
-    };
-    let config = CouplingConfig {
-        force_scale: 1e-6,
-        law_force,
-        ..CouplingConfig::default()
-    };
-    let settings = Settings {
-        pressure_avg_time: 0.0,
-        ..Settings::default()
-    };
-    let (mut powder, mat) = common::powder(settings, config, material);
+    let (mut powder, mat) = common::statics_powder(law_force);
     for k in 0..N {
         let y = shape.half_height + pitch * k as Real;
         let (_, c) = w.insert(
@@ -223,7 +209,8 @@ fn column(shape: &Shape, law_force: LawForce) {
                 info.contact_force
             );
         }
-        let y = material.youngs_modulus * config.force_scale;
+        let y =
+            powder.material(mat).expect("registered").youngs_modulus * powder.config().force_scale;
         let p = info.contact_force / (4.0 * std::f64::consts::PI * info.radius.powi(2) * y);
         assert_relative_eq!(info.p_this, p, max_relative = 1e-12);
         // The shape never changed: the radius is the registration radius.

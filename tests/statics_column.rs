@@ -13,8 +13,8 @@
 mod common;
 
 use approx::assert_relative_eq;
+use rapier_powder::LawForce;
 use rapier_powder::rapier::math::Real;
-use rapier_powder::{CouplingConfig, LawForce, Material, Settings};
 
 #[test]
 fn resting_column_reads_the_weight_it_carries() {
@@ -28,21 +28,7 @@ fn column(law_force: LawForce) {
     let g: Real = 9.81;
     let mut w = common::world(1e-3, 500.0, g);
     let floor = common::tube(&mut w, 1.02 * r, 2.0 * r * N as Real + 0.1);
-    // c0 = 0: the granules never compact, so the column is a pure statics problem.
-    let material = Material {
-        compressibility: 0.0,
-        ..Material::default()
-    };
-    let config = CouplingConfig {
-        force_scale: 1e-6,
-        law_force,
-        ..CouplingConfig::default()
-    };
-    let settings = Settings {
-        pressure_avg_time: 0.0,
-        ..Settings::default()
-    };
-    let (mut powder, mat) = common::powder(settings, config, material);
+    let (mut powder, mat) = common::statics_powder(law_force);
     for k in 0..N {
         let (_, c) = common::ball(&mut w, r, [0.0, r * (1.0 + 2.0 * k as Real), 0.0]);
         powder
@@ -75,7 +61,8 @@ fn column(law_force: LawForce) {
             LawForce::Spring => 1e-3 + 2.0 * spring * resolution / expected,
         };
         assert_relative_eq!(info.contact_force, expected, max_relative = tolerance);
-        let y = material.youngs_modulus * config.force_scale;
+        let y =
+            powder.material(mat).expect("registered").youngs_modulus * powder.config().force_scale;
         let p = info.contact_force / (4.0 * std::f64::consts::PI * info.radius.powi(2) * y);
         assert_relative_eq!(info.p_this, p, max_relative = 1e-12);
         assert_relative_eq!(info.pressure.average, p, max_relative = 1e-12);

@@ -45,6 +45,28 @@ pub fn powder(
     (p, m)
 }
 
+/// The plugin of the resting-column statics tests: incompressible granules (c0 = 0, so the
+/// column is a pure statics problem), forces scaled by 1e-6, no pressure averaging, reading
+/// `law_force`.
+pub fn statics_powder(
+    law_force: rapier_powder::LawForce,
+) -> (PowderPipeline, rapier_powder::MaterialId) {
+    let material = Material {
+        compressibility: 0.0,
+        ..Material::default()
+    };
+    let config = CouplingConfig {
+        force_scale: 1e-6,
+        law_force,
+        ..CouplingConfig::default()
+    };
+    let settings = Settings {
+        pressure_avg_time: 0.0,
+        ..Settings::default()
+    };
+    powder(settings, config, material)
+}
+
 /// One Rapier step followed by the plugin's update.
 pub fn step(w: &mut PhysicsWorld, p: &mut PowderPipeline) -> rapier_powder::StepReport {
     w.step();
