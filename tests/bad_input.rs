@@ -144,6 +144,18 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
             "[0, inf)",
         ),
         (
+            |c| c.die.excluded_layer_radii = 0.6,
+            "die.excluded_layer_radii",
+            0.6,
+            "[0, 0.5]",
+        ),
+        (
+            |c| c.die.excluded_layer_radii = -0.1,
+            "die.excluded_layer_radii",
+            -0.1,
+            "[0, 0.5]",
+        ),
+        (
             |c| c.die.wall_segments = 11,
             "die.wall_segments",
             11.0,

@@ -662,3 +662,48 @@ fn scaling_the_time_step_keeps_every_phase_as_long_in_time_and_the_punch_as_fast
     );
     fine.validate().expect("the halved scene is valid");
 }
+
+/// The excluded layer: every die surface stands `excluded_layer_radii` mean granule radii
+/// outside the nominal die (the staves' faces at the bore radius plus the layer, the punch
+/// faces the layer below and above their nominal heights), and a layer of 0 is the nominal die.
+#[test]
+fn the_die_surfaces_stand_the_excluded_layer_outside_the_nominal_die() {
+    for layer_radii in [0.0, 0.17, 0.5] {
+        let mut c = small();
+        c.die.excluded_layer_radii = layer_radii;
+        let layer = 1e-3 * layer_radii * c.granules.mean_radius_mm;
+        let bore_r = 0.5e-3 * c.die.bore_diameter_mm;
+        let press = Press::new(c).expect("scene builds");
+        let (mut staves, mut punch_faces) = (0, Vec::new());
+        for (_, co) in press.world.colliders.iter() {
+            let Some(body) = co.parent().map(|b| &press.world.bodies[b]) else {
+                continue;
+            };
+            let at = co.translation();
+            if body.is_fixed() {
+                let half = co.shape().as_cuboid().expect("a stave").half_extents;
+                let face = (at.x as f64).hypot(at.z as f64) - half.x as f64;
+                let tol = 1e-6 * bore_r;
+                assert!(
+                    (face - (bore_r + layer)).abs() < tol,
+                    "layer {layer_radii}: a stave's face at {face} m"
+                );
+                staves += 1;
+            } else if body.is_kinematic() {
+                let cyl = co.shape().as_cylinder().expect("a punch");
+                let (y, half) = (at.y as f64, cyl.half_height as f64);
+                punch_faces.push(if y < 0.0 { y + half } else { y - half });
+                let r = cyl.radius as f64;
+                assert!((r - 0.995 * (bore_r + layer)).abs() < 1e-6 * bore_r, "{r}");
+            }
+        }
+        assert_eq!(staves, 48);
+        punch_faces.sort_by(f64::total_cmp);
+        assert_eq!(punch_faces.len(), 2);
+        assert!(
+            (punch_faces[0] + layer).abs() < 1e-9,
+            "layer {layer_radii}: the lower punch face at {} m",
+            punch_faces[0]
+        );
+    }
+}

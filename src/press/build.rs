@@ -34,6 +34,9 @@ pub struct Press {
     /// The force scale `s`.
     pub(super) scale: f64,
     pub(super) bore_radius: f64,
+    /// The excluded layer, m: the die's surfaces stand this far outside the nominal die
+    /// ([`DieConfig::excluded_layer_radii`](super::DieConfig::excluded_layer_radii)).
+    pub(super) layer: f64,
     /// The polygon bore's area, m^2.
     pub(super) bore_area: f64,
     /// The granules' solid volume, m^3.
@@ -81,6 +84,12 @@ fn wall_combine_rule(f: &FrictionConfig) -> CoefficientCombineRule {
     }
 }
 
+/// The excluded layer, m ([`DieConfig::excluded_layer_radii`](super::DieConfig::excluded_layer_radii)
+/// mean granule radii).
+pub(super) fn excluded_layer(config: &PressConfig) -> f64 {
+    1e-3 * config.die.excluded_layer_radii * config.granules.mean_radius_mm
+}
+
 /// The die wall's and the punches' thickness, m: four granule radii, at least a fifth of the
 /// bore radius.
 fn wall_thickness(config: &PressConfig) -> f64 {
@@ -88,13 +97,13 @@ fn wall_thickness(config: &PressConfig) -> f64 {
 }
 
 /// Inserts the die wall from the lower punch face up to `height`, m: a ring of overlapping
-/// fixed staves whose flat faces lie at the bore radius.
+/// fixed staves whose flat faces lie the excluded layer outside the bore radius.
 pub(super) fn insert_wall(
     world: &mut PhysicsWorld,
     config: &PressConfig,
     height: f64,
 ) -> Vec<(RigidBodyHandle, ColliderHandle, [f64; 2])> {
-    let bore_radius = 0.5e-3 * config.die.bore_diameter_mm;
+    let bore_radius = 0.5e-3 * config.die.bore_diameter_mm + excluded_layer(config);
     let segments = config.die.wall_segments;
     let thickness = wall_thickness(config);
     let half_width = (bore_radius + thickness) * (PI / segments as f64).tan() * 1.05;
@@ -127,15 +136,15 @@ pub(super) fn insert_wall(
     staves
 }
 
-/// A kinematic punch (a cylinder 0.5% narrower than the bore) whose face is at `face_y`, m,
-/// facing up (`up`, the lower punch) or down; returns its body and collider.
+/// A kinematic punch (a cylinder 0.5% narrower than the wall's faces) whose face is at
+/// `face_y`, m, facing up (`up`, the lower punch) or down; returns its body and collider.
 fn insert_punch(
     world: &mut PhysicsWorld,
     config: &PressConfig,
     face_y: f64,
     up: bool,
 ) -> (RigidBodyHandle, ColliderHandle) {
-    let bore_radius = 0.5e-3 * config.die.bore_diameter_mm;
+    let bore_radius = 0.5e-3 * config.die.bore_diameter_mm + excluded_layer(config);
     let punch_r = (bore_radius * 0.995) as Real;
     let punch_half = (0.5 * wall_thickness(config)) as Real;
     let centre = if up {
@@ -263,12 +272,19 @@ impl Press {
         // With a feed frame the wall stands die + frame high while filling; it is cut to the
         // die's height once the bed has settled.
         let frame = 1e-3 * config.die.feed_frame_mm;
+        // The die's surfaces stand the excluded layer outside the nominal die: `lower_y` and
+        // `upper_y` are the nominal faces, the punches' colliders `layer` beyond them.
+        let layer = excluded_layer(&config);
         let staves = insert_wall(&mut world, &config, height + frame);
-        let (lower_body, lower) = insert_punch(&mut world, &config, 0.0, true);
+        let (lower_body, lower) = insert_punch(&mut world, &config, -layer, true);
         let upper_start = height + frame + 2.0 * wall_thickness(&config);
-        let (upper_body, upper) = insert_punch(&mut world, &config, upper_start, false);
+        let (upper_body, upper) = insert_punch(&mut world, &config, upper_start + layer, false);
 
-        let placed = place_granules(&config.radii_m(), bore_radius, config.granules.seed);
+        let placed = place_granules(
+            &config.radii_m(),
+            bore_radius + layer,
+            config.granules.seed,
+        );
         let mu = config.friction.granule_granule as Real;
         for &(p, r) in &placed {
             let (_, c) = world.insert(
@@ -299,6 +315,7 @@ impl Press {
             },
             scale,
             bore_radius,
+            layer,
             bore_area,
             solid_volume,
             upper_y: upper_start,
@@ -349,9 +366,10 @@ impl Press {
             .map_or(0.0, |c| c.half_height) as f64
     }
 
-    /// Moves the kinematic punches to `lower_y` and `upper_y` over the next step.
+    /// Moves the kinematic punches' faces to the excluded layer beyond `lower_y` and
+    /// `upper_y` over the next step.
     pub(super) fn set_punches(&mut self) {
-        let half = self.punch_half_height();
+        let half = self.punch_half_height() + self.layer;
         self.world.bodies[self.parts.lower_body].set_next_kinematic_translation(Vector::new(
             0.0,
             (self.lower_y - half) as Real,
@@ -396,13 +414,14 @@ impl Press {
         }
     }
 
-    /// The upper punch face height, m (from its body).
+    /// The upper punch's nominal face height, m (from its body): its collider's face less
+    /// the excluded layer.
     pub(super) fn upper_face(&self) -> f64 {
         let half = self.world.colliders[self.parts.upper]
             .shape()
             .as_cylinder()
             .map_or(0.0, |c| c.half_height) as f64;
-        self.world.bodies[self.parts.upper_body].translation().y as f64 - half
+        self.world.bodies[self.parts.upper_body].translation().y as f64 - half - self.layer
     }
 
     /// The upper punch made dynamic for force loading: its mass that of the granules, and a

@@ -19,6 +19,10 @@ pub enum SizeDistribution {
     Fractions(Vec<(f64, f64)>),
 }
 
+/// [`DieConfig::excluded_layer_radii`]'s default: the layer, in mean granule radii, that
+/// makes the default scene's held curve the same at 2,000 and 4,000 granules.
+pub const DEFAULT_EXCLUDED_LAYER_RADII: f64 = 0.17;
+
 /// The die.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -37,6 +41,15 @@ pub struct DieConfig {
     pub feed_frame_mm: f64,
     /// Wall staves, in [12, 1024]. Defaults to 48.
     pub wall_segments: usize,
+    /// The granule layer a die surface excludes, in mean granule radii, in [0, 0.5]: the
+    /// wall's staves and both punch faces stand this far outside the nominal die that the
+    /// record's density and pressures are taken over. A granule stands for a parcel of
+    /// powder whose particles pack up to a wall; a ball's centre stays a radius from it,
+    /// which leaves a looser layer at every die surface that a bed of many granules does not
+    /// have. Without it the held curve depends on the granule count (P at D 0.8 from 2,000 to
+    /// 4,000 granules: -9%); 0.17 is the layer measured in the default scene
+    /// (docs/convergence.md, "Granule count"). Defaults to 0.17.
+    pub excluded_layer_radii: f64,
 }
 
 impl Default for DieConfig {
@@ -46,6 +59,7 @@ impl Default for DieConfig {
             height_mm: 16.0,
             feed_frame_mm: 0.0,
             wall_segments: 48,
+            excluded_layer_radii: DEFAULT_EXCLUDED_LAYER_RADII,
         }
     }
 }
@@ -327,7 +341,7 @@ impl Default for PhasesConfig {
 }
 
 /// Everything a punch-press run uses. [`PressConfig::default()`] is the default scene,
-/// `assets/punch_press.ron`: an MCC-like tablet (exponential hardening, c0 700, h 6) of 2000
+/// `assets/punch_press.ron`: an MCC-like tablet (exponential hardening, c0 689, h 6.49) of 2000
 /// granules in a 10 mm die under a 9 mm feed frame, loaded at a true strain rate of 20 /s.
 ///
 /// A scene file may leave sections and fields out. A field left out of a section takes
@@ -372,13 +386,14 @@ impl Default for PressConfig {
                 height_mm: 7.0,
                 feed_frame_mm: 9.0,
                 wall_segments: 48,
+                excluded_layer_radii: DEFAULT_EXCLUDED_LAYER_RADII,
             },
             granules: GranuleConfig::default(),
             material: Material {
                 alpha_min: 0.5,
-                compressibility: 700.0,
+                compressibility: 689.0,
                 dilatability: Some(0.05),
-                hardening: Some(6.0),
+                hardening: Some(6.49),
                 compression_exponent: Some(2.0),
                 youngs_modulus: 8e9,
                 solid_density: 1560.0,

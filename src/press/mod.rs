@@ -74,7 +74,7 @@ mod validate;
 
 pub use build::Press;
 pub use config::{
-    CompressionConfig, DieConfig, FrictionConfig, GranuleConfig, Loading, NumericsConfig,
+    CompressionConfig, DEFAULT_EXCLUDED_LAYER_RADII, DieConfig, FrictionConfig, GranuleConfig, Loading, NumericsConfig,
     PhasesConfig, PressConfig, SizeDistribution,
 };
 pub use phases::TARGET_PRESSURE_AIM;

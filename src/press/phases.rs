@@ -236,7 +236,10 @@ impl Press {
             .as_cylinder()
             .map_or(0.0, |c| c.half_height);
         let b = &mut self.world.bodies[self.parts.upper_body];
-        b.set_translation(Vector::new(0.0, self.upper_y as Real + half, 0.0), true);
+        b.set_translation(
+            Vector::new(0.0, (self.upper_y + self.layer) as Real + half, 0.0),
+            true,
+        );
         b.set_linvel(Vector::ZERO, true);
         self.make_upper_dynamic(target, ramp_s);
         let ramp_steps = (ramp_s / self.config.numerics.dt_s).ceil() as usize;
@@ -350,7 +353,7 @@ impl Press {
         Ok(max_force)
     }
 
-    /// The bottom of the lowest granule, m.
+    /// The tablet's nominal bottom, m: the lowest granule's bottom plus the excluded layer.
     fn lowest_granule_bottom(&self) -> f64 {
         self.powder
             .colliders()
@@ -358,6 +361,7 @@ impl Press {
             .zip(self.powder.granules())
             .map(|(&c, g)| self.world.colliders[c].translation().y as f64 - g.radius)
             .fold(f64::INFINITY, f64::min)
+            + self.layer
     }
 
     /// What the run measured, from its rows and the phases' results.

@@ -125,9 +125,12 @@ pub struct PressOutcome {
 }
 
 impl Press {
-    /// The top of the highest granule inside the bore, m.
+    /// The bed's nominal top, m: the highest granule's top less the excluded layer (a free
+    /// surface's, as a punch face's).
     pub(super) fn bed_top(&self) -> f64 {
-        self.granule_tops().last().copied().unwrap_or(self.lower_y)
+        self.granule_tops()
+            .last()
+            .map_or(self.lower_y, |t| t - self.layer)
     }
 
     /// The granule tops `y + r`, sorted, m.
@@ -144,11 +147,11 @@ impl Press {
     }
 
     /// A compact height robust to a loose granule on top: the 95th percentile of the granule
-    /// tops above the lower punch, m (used for the elastic recovery, under load and after).
+    /// tops, less the excluded layer, above the lower punch's nominal face, m (used for the elastic recovery, under load and after).
     pub(super) fn robust_height(&self) -> f64 {
         let tops = self.granule_tops();
         let k = ((tops.len() as f64 - 1.0) * 0.95).round() as usize;
-        tops.get(k).map_or(0.0, |t| t - self.lower_y)
+        tops.get(k).map_or(0.0, |t| t - self.layer - self.lower_y)
     }
 
     /// The current measurements as a row (the module docs' table of what is measured).

@@ -56,7 +56,12 @@ impl PressConfig {
         positive("die.bore_diameter_mm", self.die.bore_diameter_mm)?;
         positive("die.height_mm", self.die.height_mm)?;
         non_negative("die.feed_frame_mm", self.die.feed_frame_mm)?;
-        count_in_range("die.wall_segments", self.die.wall_segments, 12..=1024)
+        count_in_range("die.wall_segments", self.die.wall_segments, 12..=1024)?;
+        let layer = self.die.excluded_layer_radii;
+        if !(0.0..=0.5).contains(&layer) {
+            return Err(out_of_range("die.excluded_layer_radii", layer, "[0, 0.5]"));
+        }
+        Ok(())
     }
 
     fn validate_granules(&self) -> Result<(), PowderError> {
