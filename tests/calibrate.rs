@@ -1,5 +1,5 @@
 //! The calibrate example (`examples/calibrate/`), end to end:
-//! - recovery: the default MCC material (c0 700, h 6) pressed on the calibration scene from
+//! - recovery: the default MCC material (c0 689, h 6.49) pressed on the calibration scene from
 //!   the default number of fills gives their mean curve at 12 pressures from 5 to 200 MPa;
 //!   calibrated from that curve with the same fills, starting 14% and 10% off, in 10
 //!   Nelder-Mead iterations, the fit finds c0 and h within 10% and the curve within 0.01 in
@@ -110,7 +110,7 @@ fn a_pressed_material_is_recovered_from_its_own_curve() {
     let dir = out_dir("calibrate_recovery");
     let measured = dir.join("measured.csv");
     write_measured(&measured, &truth().pairs());
-    let start = start_material(&dir, 600.0, 5.4);
+    let start = start_material(&dir, 592.5, 5.84);
     let out = dir.join("fit");
     let a = args(&[
         "--measured",
@@ -185,7 +185,7 @@ fn emitted_jobs_run_by_a_shell_loop_collect_to_the_in_process_fit() {
     assert!(points.len() >= 4, "{points:?}");
     let measured = dir.join("measured.csv");
     write_measured(&measured, &points);
-    let start = start_material(&dir, 600.0, 5.4);
+    let start = start_material(&dir, 592.5, 5.84);
     let common = [
         "--measured",
         measured.to_str().unwrap(),

@@ -677,7 +677,8 @@ fn base_hardening_converges_at_first_order_to_the_closed_form() {
 
 #[test]
 fn exponential_hardening_converges_at_first_order_to_the_closed_form() {
-    // The law of the default scene, assets/punch_press.ron: alpha_min 0.5, c0 700, h 6, loaded to p = 0.02
+    // An MCC-like law, near the default scene's (assets/punch_press.ron: c0 689, h 6.49):
+    // alpha_min 0.5, c0 700, h 6, loaded to p = 0.02
     // (a granule's pressure at about 150 MPa of punch pressure in that press, by
     // docs/coupling.md's rule p = (1 + 2K) P / (3 phi Y)):
     // x = c0 p / (e 0.5) = 10.30, omega = ln(1 + 6 x) / 6 = 0.6906, alpha = 0.8453 (< 1).
