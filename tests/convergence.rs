@@ -7,12 +7,13 @@
 //!
 //! What is compared: the held (converged) points of the stop-and-go loading, through one fit
 //! of `ln P` against `D` over `0.70 <= D <= 0.95` ([`pressure_at_density`]), averaged over
-//! sixteen fills (granule seeds 1 to 16; `CONVERGENCE_FILLS=n` sets another count). On 300
+//! 32 fills (granule seeds 1 to 32; `CONVERGENCE_FILLS=n` sets another count). On 300
 //! granules single held points scatter by about 10% (force chains forming and giving way)
 //! and the fitted pressure by 4-5% at D 0.8 and 6-9% at D 0.9 from one fill to the next, so
 //! a mean of four fills cannot resolve 5%; sixteen carry standard errors of 1.4-1.8% and
-//! 2-3%. The measured means, the settings around the default that fail, and the command that
-//! prints them are in `docs/convergence.md`.
+//! 2-3%, and the travel check read +5.7% over seeds 1 to 16 where 32 read +4.1%. The measured
+//! means, the settings around the default that fail, and the command that prints them are in
+//! `docs/convergence.md`.
 #![cfg(feature = "report")]
 
 use std::sync::OnceLock;
@@ -23,13 +24,13 @@ use rapier_powder::report::fits::pressure_at_density;
 
 const DENSITIES: [f64; 2] = [0.8, 0.9];
 const RANGE: (f64, f64) = (0.70, 0.95);
-/// The fills averaged: granule seeds 1 to `CONVERGENCE_FILLS` (default 16).
+/// The fills averaged: granule seeds 1 to `CONVERGENCE_FILLS` (default 32).
 fn seeds() -> Vec<u64> {
     let n = std::env::var("CONVERGENCE_FILLS")
         .ok()
         .and_then(|v| v.parse::<u64>().ok())
         .filter(|&n| n >= 1)
-        .unwrap_or(16);
+        .unwrap_or(32);
     (1..=n).collect()
 }
 

@@ -13,8 +13,9 @@ fn the_default_configuration_is_the_default_scene_file() -> Result<(), rapier_po
     Ok(())
 }
 
-/// `with_granule_count` keeps the die's aspect ratio, the granule sizes and the strain rate:
-/// eight times the granules in a die twice as wide and twice as tall, the punch twice as fast.
+/// `with_granule_count` keeps the die's aspect ratio, the granule sizes, the excluded layer and
+/// the strain rate: eight times the granules in a die twice as wide and twice as tall, the
+/// punch twice as fast.
 #[test]
 fn a_scene_scaled_to_another_granule_count_keeps_its_shape() {
     use rapier_powder::press::Loading;
@@ -38,6 +39,11 @@ fn a_scene_scaled_to_another_granule_count_keeps_its_shape() {
     assert!(close(big.die.height_mm, 2.0 * base.die.height_mm));
     assert!(close(big.die.feed_frame_mm, 2.0 * base.die.feed_frame_mm));
     assert_eq!(big.granules.mean_radius_mm, base.granules.mean_radius_mm);
+    // The excluded layer is a granule-scale length: the same in radii and in mm.
+    assert_eq!(
+        big.die.excluded_layer_radii,
+        base.die.excluded_layer_radii
+    );
     assert_eq!(
         big.compression.loading,
         Loading::Displacement {

@@ -2,10 +2,17 @@
 //!
 //! # The scene
 //!
-//! The die axis is `y`. A lower punch (kinematic cylinder, top face at `y = 0`) closes the
-//! bore from below, the die wall is a ring of overlapping fixed staves whose flat faces lie at
-//! the bore radius `R` (a regular polygon of `wall_segments` sides, thick enough that no
-//! granule catches on or leaks between staves), and an upper punch comes down from above.
+//! The die axis is `y`. A lower punch (kinematic cylinder, nominal top face at `y = 0`) closes
+//! the bore from below, the die wall is a ring of overlapping fixed staves (a regular polygon
+//! of `wall_segments` sides, thick enough that no granule catches on or leaks between staves)
+//! around the bore radius `R`, and an upper punch comes down from above. Every die surface
+//! stands the excluded layer `g` ([`DieConfig::excluded_layer_radii`] mean granule radii)
+//! outside the nominal die: the staves' faces at `R + g`, the punch faces `g` below and above
+//! their nominal heights. A ball's centre stays a radius from a flat surface, so a bed is
+//! looser along it than in its bulk, a looser layer a powder of fine particles does not have;
+//! the nominal die, over which density and pressures are taken, leaves that layer out, so the
+//! held curve moves little with the number of granules across the die (`docs/convergence.md`,
+//! "Granule count").
 //! Granules (balls, radii from the scene's size distribution) are placed at random without
 //! overlap in a tall column and settled under real gravity with the law frozen. With a feed
 //! frame ([`DieConfig::feed_frame_mm`]) the wall stands die + frame high while they settle and
@@ -37,7 +44,7 @@
 //! | quantity | formula |
 //! |---|---|
 //! | punch pressure | `F_upper / A`, `A = N R^2 tan(pi / N)` (the polygon bore) |
-//! | compact height | upper punch face - lower punch face (after unloading: the highest granule top) |
+//! | compact height | upper punch face - lower punch face, nominal (after unloading: the highest granule top less `g`) |
 //! | relative density | `D = sum(m_i / rho_s) / (A h)` |
 //! | radial die-wall force | `sum_staves F . e_r` |
 //! | radial die-wall pressure | radial force / (perimeter of the bore x compact height) |
