@@ -3,7 +3,7 @@
 //!   the default number of fills gives their mean curve at 12 pressures from 5 to 200 MPa;
 //!   calibrated from that curve with the same fills, starting 14% and 10% off, in 10
 //!   Nelder-Mead iterations, the fit finds c0 and h within 10% and the curve within 0.01 in
-//!   relative density (rms; the mean of the fills scatters by about 0.003 between
+//!   relative density (rms; the mean of the fills scatters by about 0.005 between
 //!   neighbouring parameter sets);
 //! - jobs: `--emit-jobs`, the manifest run by a shell loop, `--collect` until it finishes,
 //!   give the same fit, bit for bit, as the fit in-process one evaluation at a time (on the
