@@ -118,7 +118,10 @@ fn mean_se(values: impl Iterator<Item = Option<f64>>) -> Option<(f64, f64, usize
 
 fn run(args: &Args) -> Result<(), String> {
     if !(1..=64).contains(&args.fills) {
-        return Err(format!("--fills = {} is out of range: allowed [1, 64]", args.fills));
+        return Err(format!(
+            "--fills = {} is out of range: allowed [1, 64]",
+            args.fills
+        ));
     }
     if args.granules.is_empty() {
         return Err("--granules: give at least one count".into());
@@ -149,27 +152,35 @@ fn run(args: &Args) -> Result<(), String> {
         .map(|c| {
             let r = press(c);
             if let Ok(r) = &r {
-                eprintln!("  {} granules, seed {}: {:.1} s", r.granules, r.seed, r.wall_s);
+                eprintln!(
+                    "  {} granules, seed {}: {:.1} s",
+                    r.granules, r.seed, r.wall_s
+                );
             }
             r
         })
         .collect::<Result<_, _>>()
         .map_err(|e| e.to_string())?;
     runs.sort_by_key(|r| (r.granules, r.seed));
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| format!("--out {}: {e}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("--out {}: {e}", args.out.display()))?;
     write_csv(&args.out.join("granule_count.csv"), &runs).map_err(|e| e.to_string())?;
 
     let own = base.granules.count;
     let reference: [Option<f64>; 3] = std::array::from_fn(|i| {
-        mean_se(runs.iter().filter(|r| r.granules == own).map(|r| r.pressures()[i]))
-            .map(|m| m.0)
+        mean_se(
+            runs.iter()
+                .filter(|r| r.granules == own)
+                .map(|r| r.pressures()[i]),
+        )
+        .map(|m| m.0)
     });
     println!(
         "{}: P at D 0.7 / 0.8 / 0.9, mean of the fills +- standard error (change against {own} granules)",
         args.config.display()
     );
-    println!("| granules | fills | P at D 0.7 | P at D 0.8 | P at D 0.9 | D at 100 / 200 MPa | wall time, one run |");
+    println!(
+        "| granules | fills | P at D 0.7 | P at D 0.8 | P at D 0.9 | D at 100 / 200 MPa | wall time, one run |"
+    );
     println!("|---:|---:|---:|---:|---:|---|---:|");
     let mut counts = args.granules.clone();
     counts.sort_unstable();
@@ -181,7 +192,9 @@ fn run(args: &Args) -> Result<(), String> {
             Some((m, se, k)) => {
                 let change = reference[i]
                     .filter(|_| n != own)
-                    .map_or(String::new(), |r| format!(" ({:+.1}%)", 100.0 * (m / r - 1.0)));
+                    .map_or(String::new(), |r| {
+                        format!(" ({:+.1}%)", 100.0 * (m / r - 1.0))
+                    });
                 let missing = if k < of_n.len() {
                     format!(" [{k} fills]")
                 } else {
@@ -191,8 +204,14 @@ fn run(args: &Args) -> Result<(), String> {
             }
         };
         let density = |i: usize| {
-            mean_se(of_n.iter().map(|r| if i == 0 { r.d_at_100_mpa } else { r.d_at_200_mpa }))
-                .map_or("-".to_string(), |m| format!("{:.3}", m.0))
+            mean_se(of_n.iter().map(|r| {
+                if i == 0 {
+                    r.d_at_100_mpa
+                } else {
+                    r.d_at_200_mpa
+                }
+            }))
+            .map_or("-".to_string(), |m| format!("{:.3}", m.0))
         };
         let wall = mean_se(of_n.iter().map(|r| Some(r.wall_s))).map_or(0.0, |m| m.0);
         println!(

@@ -40,10 +40,7 @@ fn a_scene_scaled_to_another_granule_count_keeps_its_shape() {
     assert!(close(big.die.feed_frame_mm, 2.0 * base.die.feed_frame_mm));
     assert_eq!(big.granules.mean_radius_mm, base.granules.mean_radius_mm);
     // The excluded layer is a granule-scale length: the same in radii and in mm.
-    assert_eq!(
-        big.die.excluded_layer_radii,
-        base.die.excluded_layer_radii
-    );
+    assert_eq!(big.die.excluded_layer_radii, base.die.excluded_layer_radii);
     assert_eq!(
         big.compression.loading,
         Loading::Displacement {

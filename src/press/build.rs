@@ -280,11 +280,7 @@ impl Press {
         let upper_start = height + frame + 2.0 * wall_thickness(&config);
         let (upper_body, upper) = insert_punch(&mut world, &config, upper_start + layer, false);
 
-        let placed = place_granules(
-            &config.radii_m(),
-            bore_radius + layer,
-            config.granules.seed,
-        );
+        let placed = place_granules(&config.radii_m(), bore_radius + layer, config.granules.seed);
         let mu = config.friction.granule_granule as Real;
         for &(p, r) in &placed {
             let (_, c) = world.insert(

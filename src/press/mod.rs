@@ -81,8 +81,8 @@ mod validate;
 
 pub use build::Press;
 pub use config::{
-    CompressionConfig, DEFAULT_EXCLUDED_LAYER_RADII, DieConfig, FrictionConfig, GranuleConfig, Loading, NumericsConfig,
-    PhasesConfig, PressConfig, SizeDistribution,
+    CompressionConfig, DEFAULT_EXCLUDED_LAYER_RADII, DieConfig, FrictionConfig, GranuleConfig,
+    Loading, NumericsConfig, PhasesConfig, PressConfig, SizeDistribution,
 };
 pub use phases::TARGET_PRESSURE_AIM;
 pub use record::{Phase, PressOutcome, PressRow};
