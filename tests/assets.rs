@@ -338,7 +338,7 @@ fn default_scene_is_mcc_by_exponential_hardening_and_the_base_scene_differs_in_t
     base.validate().unwrap();
     assert_eq!(default.settings.use_hardening, Hardening::Exponential);
     assert_eq!(default.material.compressibility, 689.0);
-    assert_eq!(default.material.hardening, Some(6.0));
+    assert_eq!(default.material.hardening, Some(6.49));
     assert_eq!(base.settings.use_hardening, Hardening::Base);
     assert_eq!(base.material.compressibility, 30.0);
     assert_eq!(base.material.hardening, Some(1.0));
