@@ -337,7 +337,9 @@ impl Press {
         loop {
             // Done when the tablet is out; a punch face past the die top with granules still
             // below it has lost them (counted in `granules_in_die`).
-            if self.lowest_granule_bottom() > top || self.lower_y > top || steps > MAX_PHASE_STEPS {
+            // The punch's face stands the excluded layer below `lower_y`.
+            let face = self.lower_y - self.layer;
+            if self.lowest_granule_bottom() > top || face > top || steps > MAX_PHASE_STEPS {
                 break;
             }
             steps += 1;
@@ -353,7 +355,7 @@ impl Press {
         Ok(max_force)
     }
 
-    /// The tablet's nominal bottom, m: the lowest granule's bottom plus the excluded layer.
+    /// The bottom of the lowest granule, m.
     fn lowest_granule_bottom(&self) -> f64 {
         self.powder
             .colliders()
@@ -361,7 +363,6 @@ impl Press {
             .zip(self.powder.granules())
             .map(|(&c, g)| self.world.colliders[c].translation().y as f64 - g.radius)
             .fold(f64::INFINITY, f64::min)
-            + self.layer
     }
 
     /// What the run measured, from its rows and the phases' results.

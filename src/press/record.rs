@@ -187,8 +187,9 @@ impl Press {
             .filter(|&&c| {
                 let p = self.world.colliders[c].translation();
                 let rr = (p.x as f64).hypot(p.z as f64);
-                rr < self.bore_radius
-                    && (p.y as f64) > self.lower_y - 1e-9
+                // Inside the wall's and the lower punch's faces (the excluded layer out).
+                rr < self.bore_radius + self.layer
+                    && (p.y as f64) > self.lower_y - self.layer - 1e-9
                     && (p.y as f64) < self.wall_top
             })
             .count();

@@ -18,6 +18,9 @@ fn pressures_far_above_anything_physical() {
     c.compression.target_pressure_mpa = 1e5;
     c.compression.target_relative_density = 1.0;
     c.compression.increment_strain = 0.2;
+    // The die's surfaces at the nominal die: at a nominal D of 1 an excluded layer would
+    // still hold space, and the densest granules stop short of alpha = 1.
+    c.die.excluded_layer_radii = 0.0;
     let run = run_checked(c);
     // The stroke ends at the first converged point past 1e5 MPa or full density.
     let o = &run.outcome;

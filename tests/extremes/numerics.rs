@@ -14,7 +14,7 @@ fn small_time_step() {
     c.numerics.dt_s = 1e-5;
     c.compression.decel_steps = 300;
     c.compression.hold_steps = 400;
-    c.compression.target_relative_density = 0.27;
+    c.compression.target_relative_density = 0.30;
     let run = run_checked(c);
     let loading = converged(&run.rows);
     assert!(loading.len() >= 2, "{} converged points", loading.len());
