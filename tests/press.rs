@@ -18,6 +18,10 @@ fn small() -> PressConfig {
     c.granules.count = 300;
     // A 5 mm bore keeps 300 granules a bed about ten diameters deep.
     c.die.bore_diameter_mm = 5.0;
+    // The die's surfaces at the nominal die: the bounds below were measured on it (with the
+    // default layer the f64 build reads the ejection ratio 1.5 and no hardening excess at
+    // D 0.4); `the_die_surfaces_stand_the_excluded_layer_outside_the_nominal_die` sets its own.
+    c.die.excluded_layer_radii = 0.0;
     c.die.height_mm = 12.0;
     c.compression.target_pressure_mpa = 60.0;
     c.compression.increment_strain = 0.08;
