@@ -90,6 +90,11 @@ pub(super) fn excluded_layer(config: &PressConfig) -> f64 {
     1e-3 * config.die.excluded_layer_radii * config.granules.mean_radius_mm
 }
 
+/// The radius of the wall's faces, m: the bore radius plus the excluded layer.
+fn face_radius(config: &PressConfig) -> f64 {
+    0.5e-3 * config.die.bore_diameter_mm + excluded_layer(config)
+}
+
 /// The die wall's and the punches' thickness, m: four granule radii, at least a fifth of the
 /// bore radius.
 fn wall_thickness(config: &PressConfig) -> f64 {
@@ -103,7 +108,7 @@ pub(super) fn insert_wall(
     config: &PressConfig,
     height: f64,
 ) -> Vec<(RigidBodyHandle, ColliderHandle, [f64; 2])> {
-    let bore_radius = 0.5e-3 * config.die.bore_diameter_mm + excluded_layer(config);
+    let bore_radius = face_radius(config);
     let segments = config.die.wall_segments;
     let thickness = wall_thickness(config);
     let half_width = (bore_radius + thickness) * (PI / segments as f64).tan() * 1.05;
@@ -144,7 +149,7 @@ fn insert_punch(
     face_y: f64,
     up: bool,
 ) -> (RigidBodyHandle, ColliderHandle) {
-    let bore_radius = 0.5e-3 * config.die.bore_diameter_mm + excluded_layer(config);
+    let bore_radius = face_radius(config);
     let punch_r = (bore_radius * 0.995) as Real;
     let punch_half = (0.5 * wall_thickness(config)) as Real;
     let centre = if up {
@@ -280,7 +285,11 @@ impl Press {
         let upper_start = height + frame + 2.0 * wall_thickness(&config);
         let (upper_body, upper) = insert_punch(&mut world, &config, upper_start + layer, false);
 
-        let placed = place_granules(&config.radii_m(), bore_radius + layer, config.granules.seed);
+        let placed = place_granules(
+            &config.radii_m(),
+            face_radius(&config),
+            config.granules.seed,
+        );
         let mu = config.friction.granule_granule as Real;
         for &(p, r) in &placed {
             let (_, c) = world.insert(

@@ -57,11 +57,12 @@ impl PressConfig {
         positive("die.height_mm", self.die.height_mm)?;
         non_negative("die.feed_frame_mm", self.die.feed_frame_mm)?;
         count_in_range("die.wall_segments", self.die.wall_segments, 12..=1024)?;
-        let layer = self.die.excluded_layer_radii;
-        if !(0.0..=0.5).contains(&layer) {
-            return Err(out_of_range("die.excluded_layer_radii", layer, "[0, 0.5]"));
-        }
-        Ok(())
+        in_range(
+            "die.excluded_layer_radii",
+            self.die.excluded_layer_radii,
+            0.0..=0.5,
+            "",
+        )
     }
 
     fn validate_granules(&self) -> Result<(), PowderError> {
