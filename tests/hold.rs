@@ -1,8 +1,8 @@
 //! Hold: a kinematic punch compacts a confined bed, decelerates onto its stop and holds.
-//! The held punch keeps its force to 10% at the default relief (0.5, which relaxes it by 4.6%
-//! over 1,000 held steps) and to 2% at the full relief, less than half as much (or under
-//! 0.5% where the default itself barely drifts), and the
-//! step-to-step force noise during steady compaction is small; the explicit scheme overshoots.
+//! The held punch, reading the contact springs, keeps its force to 10% at the default relief
+//! (0.5) and at the full relief (1.0), both relaxing by a few percent over 1,000 held steps,
+//! and the step-to-step force noise during steady compaction is small; the explicit scheme
+//! overshoots.
 #![cfg_attr(feature = "f64", allow(clippy::unnecessary_cast))]
 mod common;
 
@@ -101,26 +101,23 @@ fn held_punch_keeps_its_load() {
         (f_end - f_hold).abs() < 0.1 * f_hold,
         "held force went from {f_hold} to {f_end}"
     );
-    // The default relief (0.5) takes half of what the bed's granules give when they all
-    // yield alike, as they do under a held punch: each held step they shrink a little past
-    // their equilibrium and the load relaxes (measured -4.6% over the 1,000 steps). With the
-    // full relief the held punch keeps more of it (+0.2%, from a stop at 10.8 N against
-    // 14.0 N, the full relief's slower approach to each equilibrium). The f64 build follows
-    // another trajectory of the same bed, on which both hold: -0.02% at the default (stop
-    // 10.2 N), -0.09% at the full relief (stop 13.9 N).
-    let drift = (f_end - f_hold) / f_hold;
+    // The full relief (1.0) holds its load as well. Over the 1,000 held steps the load
+    // relaxes by a few percent with either relief, the punch reading the contact springs:
+    // -1.6% (default) and -1.0% (full relief) in the f32 build, -2.2% and -5.3% in the f64
+    // build, which follows another trajectory of the same bed (stops at 14.5 and 15.0 N).
+    // Which relief drifts less depends on the trajectory, so only the bound is asserted.
     let full = press(true, 1.0);
     let (f0, f1) = (full.forces[full.hold_start], *full.forces.last().unwrap());
     eprintln!("relief 1: force at stop {f0:.3} N, after 1000 held steps {f1:.3} N");
-    let drift_full = (f1 - f0) / f0;
+    assert!(f0 > 1.0);
     assert!(
-        drift_full.abs() < 0.02 && drift_full.abs() < (0.5 * drift.abs()).max(0.005),
-        "held force went from {f0} to {f1} at relief 1, by {drift} at the default"
+        (f1 - f0).abs() < 0.1 * f0,
+        "held force went from {f0} to {f1} at relief 1"
     );
 
-    // Step-to-step noise while compacting: rms of the relative change (measured 0.0055 over
-    // the 500 steps before the deceleration on this 180-granule frictional bed, with the law
-    // reading the contact springs; 0.061 when it read the impulses).
+    // Step-to-step noise while compacting: rms of the relative change (measured 0.0030 over
+    // the 500 steps before the deceleration on this 180-granule frictional bed, the law and
+    // the punch reading the contact springs).
     let noise = force_noise(&run);
     eprintln!("rms step-to-step force change during compaction: {noise:.4}");
     assert!(noise < 0.10, "force noise {noise}");
@@ -139,9 +136,8 @@ fn force_noise(run: &Press) -> f64 {
 /// Why the coupled update exists: fed the pressure measured before the shrink, each granule
 /// shrinks by far more than its contacts' elastic give, loses its load, is reloaded by the
 /// punch and shrinks again: the same press's force jumps from step to step (measured rms
-/// 0.094 against 0.0055 coupled, the law reading the contact springs). When the law read
-/// the impulses the explicit press also ended at a thirteenth of the force at the same
-/// stroke; on the springs it ends near it (11.6 N against 10.8 N), noisily.
+/// 0.051 against 0.0030 coupled, the law and the punch reading the contact springs); it ends
+/// near the coupled force at the same stroke (10.2 N against 12.3 N), noisily.
 #[test]
 fn explicit_scheme_overshoots() {
     let relief = CouplingConfig::default().relief_factor;

@@ -106,3 +106,46 @@ fn a_hold_relaxes_the_bed_without_the_granules_yielding() {
     }
     assert!(holds >= 3, "{holds} held points at D >= {MIN_DENSITY}");
 }
+
+/// The punches read the contact springs, as the law does: a moving row's
+/// `punch_pressure_mpa` is the springs' force and `punch_pressure_impulse_mpa` the solver's,
+/// which also carries the dashpot's share of the moving contacts (measured on this scene:
+/// a median 2.3% more, up to 8%), and a held row reads the two alike (within 0.5% at
+/// D >= 0.55, the bed still settling). A record that went back to the impulses would read
+/// them equal in motion.
+#[test]
+fn the_punches_read_the_springs_and_the_impulse_columns_the_dashpot_too() {
+    let rows = default_rows();
+    let mut moving = Vec::new();
+    for r in rows
+        .iter()
+        .filter(|r| r.phase == Phase::Compression && r.relative_density >= MIN_DENSITY)
+    {
+        assert!(r.punch_pressure_mpa > 0.0, "{r:?}");
+        let ratio = r.punch_pressure_impulse_mpa / r.punch_pressure_mpa;
+        if r.is_held() {
+            assert!(
+                (ratio - 1.0).abs() < 1e-2,
+                "held at D {:.3}: impulse {:.2} against spring {:.2} MPa",
+                r.relative_density,
+                r.punch_pressure_impulse_mpa,
+                r.punch_pressure_mpa
+            );
+        } else {
+            moving.push(ratio);
+        }
+    }
+    moving.sort_by(f64::total_cmp);
+    let median = moving[moving.len() / 2];
+    eprintln!(
+        "{} moving rows: impulse over spring median {median:.4}, range {:.4}-{:.4}",
+        moving.len(),
+        moving[0],
+        moving[moving.len() - 1]
+    );
+    assert!(moving.len() >= 20, "{} moving rows", moving.len());
+    assert!(
+        median > 1.005 && median < 1.1,
+        "the moving rows' impulse over spring reading: median {median:.4}"
+    );
+}

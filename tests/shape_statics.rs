@@ -216,13 +216,25 @@ fn column(shape: &Shape, law_force: LawForce) {
         // The shape never changed: the radius is the registration radius.
         assert_eq!(info.radius, info.initial_radius, "{label}");
     }
-    // The floor carries the whole column, straight down.
+    // The floor carries the whole column, straight down, read as the law reads. Its springs
+    // are eight times a granule pair's (m at twice the frequency), so the f32 rounding of
+    // their overlaps weighs more: measured within 0.4% (the upright capsule), asserted 1%.
     let f = powder.force_on(floor);
+    let carried = N as f64 * weight;
+    let tolerance = match law_force {
+        LawForce::Impulse => 1e-3,
+        LawForce::Spring => 1e-2,
+    };
     assert!(
-        (-f[1] - N as f64 * weight).abs() <= 1e-3 * N as f64 * weight,
-        "{label}: the floor carries {} N of {} N",
+        (-f[1] - carried).abs() <= tolerance * carried,
+        "{label}: the floor carries {} N of {carried} N (tolerance {tolerance})",
         -f[1],
-        N as f64 * weight
+    );
+    let g = powder.impulse_force_on(floor);
+    assert!(
+        (-g[1] - carried).abs() <= 1e-3 * carried,
+        "{label}: the floor's impulses carry {} N of {carried} N",
+        -g[1],
     );
     assert!(
         f[0].abs() < 1e-3 * weight && f[2].abs() < 1e-3 * weight,

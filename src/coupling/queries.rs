@@ -89,12 +89,26 @@ impl PowderPipeline {
     }
 
     /// The force the granules exerted on one non-granule collider at the last update, N
-    /// (simulated: [`physical_force_on`](Self::physical_force_on) divides it by `s`).
+    /// (simulated: [`physical_force_on`](Self::physical_force_on) divides it by `s`), its
+    /// normal part read as the law reads the granules' contacts ([`BoundaryForce::force`]):
+    /// by default the springs, so that a punch reads the load the granules under it compact
+    /// by, without the dashpot's share of a moving contact.
     pub fn force_on(&self, collider: ColliderHandle) -> [f64; 3] {
         self.boundary
             .iter()
             .find(|b| b.collider == collider)
             .map_or([0.0; 3], |b| b.force)
+    }
+
+    /// The same force with its normal part the solver's impulse over the step
+    /// ([`BoundaryForce::impulse_force`]: spring and dashpot), N, simulated. It equals
+    /// [`force_on`](Self::force_on) at rest; the difference on a moving collider is the
+    /// contacts' dashpot share.
+    pub fn impulse_force_on(&self, collider: ColliderHandle) -> [f64; 3] {
+        self.boundary
+            .iter()
+            .find(|b| b.collider == collider)
+            .map_or([0.0; 3], |b| b.impulse_force)
     }
 
     /// The physical force the granules exerted on one non-granule collider at the last

@@ -43,7 +43,8 @@
 //!
 //! | quantity | formula |
 //! |---|---|
-//! | punch pressure | `F_upper / A`, `A = N R^2 tan(pi / N)` (the polygon bore) |
+//! | punch pressure | `F_upper / A`, `A = N R^2 tan(pi / N)` (the polygon bore); every force `F` on a punch or stave is read as the law reads a contact, the springs by default ([`PowderPipeline::force_on`](crate::PowderPipeline::force_on)) |
+//! | punch pressure, impulse reading | the same from the solver's impulses (spring and dashpot, [`PowderPipeline::impulse_force_on`](crate::PowderPipeline::impulse_force_on)): equal at rest, larger while the punch moves |
 //! | compact height | upper punch face - lower punch face, nominal (after unloading: the highest granule top less `g`) |
 //! | relative density | `D = sum(m_i / rho_s) / (A h)` |
 //! | radial die-wall force | `sum_staves F . e_r` |

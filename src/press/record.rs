@@ -40,12 +40,22 @@ pub struct PressRow {
     pub upper_punch_mm: f64,
     /// Lower punch face height, mm.
     pub lower_punch_mm: f64,
-    /// Force the granules exert on the upper punch (downward reaction, positive), N.
+    /// Force the granules exert on the upper punch (downward reaction, positive), N, read as
+    /// the law reads a contact (the springs by default,
+    /// [`PowderPipeline::force_on`](crate::PowderPipeline::force_on)).
     pub upper_force_n: f64,
-    /// Force the granules exert on the lower punch (positive pushing it down), N.
+    /// Force the granules exert on the lower punch (positive pushing it down), N, read alike.
     pub lower_force_n: f64,
-    /// Upper punch pressure, MPa.
+    /// Upper punch pressure, MPa, from `upper_force_n`.
     pub punch_pressure_mpa: f64,
+    /// The upper punch's force from the solver's impulses (spring and dashpot,
+    /// [`PowderPipeline::impulse_force_on`](crate::PowderPipeline::impulse_force_on)), N:
+    /// `upper_force_n` at rest, more while the punch moves.
+    pub upper_force_impulse_n: f64,
+    /// The lower punch's force from the solver's impulses, N.
+    pub lower_force_impulse_n: f64,
+    /// Upper punch pressure from `upper_force_impulse_n`, MPa.
+    pub punch_pressure_impulse_mpa: f64,
     /// Radial force on the die wall, N.
     pub radial_wall_force_n: f64,
     /// Radial die-wall pressure, MPa.
@@ -164,6 +174,8 @@ impl Press {
         };
         let up = self.powder.force_on(self.parts.upper);
         let low = self.powder.force_on(self.parts.lower);
+        let up_impulse = self.powder.impulse_force_on(self.parts.upper)[1] / s;
+        let low_impulse = -self.powder.impulse_force_on(self.parts.lower)[1] / s;
         let mut radial = 0.0;
         let mut wall_axial = 0.0;
         for (_, h, [c, sn]) in &self.parts.staves {
@@ -207,6 +219,9 @@ impl Press {
             upper_force_n: upper_force,
             lower_force_n: lower_force,
             punch_pressure_mpa: upper_force / self.bore_area * 1e-6,
+            upper_force_impulse_n: up_impulse,
+            lower_force_impulse_n: low_impulse,
+            punch_pressure_impulse_mpa: up_impulse / self.bore_area * 1e-6,
             radial_wall_force_n: radial / s,
             radial_wall_pressure_mpa: if height > 0.0 {
                 radial / s / (perimeter * height) * 1e-6

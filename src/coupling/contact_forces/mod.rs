@@ -15,7 +15,8 @@
 //! | contact stiffness | `k_ij = m_eff (2 pi f)^2`, `m_eff = m_i m_j / (m_i + m_j)` (`m_i` for a fixed or kinematic `j`): a ball's one point (its own lever arm is along `n`), and the relief's | N/m |
 //! | relief stiffness | `K_i = kappa sum_j k_ij (1 + [j is a granule])`, `kappa` = [`CouplingConfig::relief_factor`](crate::CouplingConfig::relief_factor) | N/m |
 //! | overlap | `r_i + r_j - |c_i - c_j|` for two balls, else `max(0, -(x2 - x1) . n)` of the solver contact points; over the smaller granule radius | - |
-//! | force on a boundary collider | `sum (impulse n + friction impulse) / dt` (friction: substeps x the last substep's, see below) | N |
+//! | force on a boundary collider | `sum_pairs S_ij n + friction impulse / dt` ([`BoundaryForce::force`], the law's reading of each pair along its normal `n`: the springs by default, `F_ij n` under [`LawForce::Impulse`]) | N |
+//! | the same, the solver's | `sum (impulse n + friction impulse) / dt` ([`BoundaryForce::impulse_force`]; friction: substeps x the last substep's, see below) | N |
 //!
 //! Facts about rapier3d 0.36.1 this relies on (checked in its source): `ContactData::impulse`
 //! of a solver contact is the normal impulse of the whole step, summed over substeps; only the
@@ -114,9 +115,15 @@ pub struct BoundaryForce {
     /// The collider (a wall, a punch, any non-granule body's collider).
     pub collider: ColliderHandle,
     /// The total contact force (normal and friction) the granules exert on it, N, world
-    /// frame.
+    /// frame, its normal part read as the law reads a contact ([`LawForce`]): by default the
+    /// contact springs' elastic force, so that a wall or punch reads what the granules
+    /// touching it read; the friction is the solver's.
     pub force: [f64; 3],
-    /// The sum of the normal-force magnitudes, N.
+    /// The same force with its normal part the solver's impulse over the step divided by
+    /// `dt` (spring and dashpot), N, world frame: equal to [`force`](Self::force) at rest,
+    /// larger while the granules are squeezed against the collider.
+    pub impulse_force: [f64; 3],
+    /// The sum of the normal-force magnitudes, read as [`force`](Self::force), N.
     pub normal_force_sum: f64,
     /// How many solver contacts carried it.
     pub contacts: usize,
@@ -246,12 +253,23 @@ pub(crate) struct ContactSum {
 #[derive(Debug, Clone)]
 pub(crate) struct PairReading {
     granules: [Option<u32>; 2],
-    normal_force: f64,
-    /// What the law reads: `normal_force`, or the springs' elastic part `k_ij delta_ij`.
+    /// What the law reads: the solver's normal force, or the springs' elastic part
+    /// `k_ij delta_ij`.
     law_force: f64,
     relief: f64,
     overlap: f64,
-    boundary: Option<(ColliderHandle, [f64; 3], usize)>,
+    boundary: Option<BoundaryReading>,
+}
+
+/// What one pair contributes to a boundary collider's force.
+#[derive(Debug, Clone)]
+struct BoundaryReading {
+    collider: ColliderHandle,
+    /// Normal part as the law reads it, plus friction, N.
+    force: [f64; 3],
+    /// Normal part the solver's impulse, plus friction, N.
+    impulse_force: [f64; 3],
+    contacts: usize,
 }
 
 /// The step's constants for reading pairs.
@@ -283,6 +301,7 @@ fn read_pair(
     let mut impulse_vector = [0.0f64; 3];
     let mut contacts = 0usize;
     let mut deepest = 0.0f64;
+    let mut deepest_normal = [0.0f64; 3];
     let mut friction = [0.0f64; 3];
     let mut pushes = false;
     // Two balls with known centres: their overlap is r1 + r2 - |c1 - c2| (no body lookups).
@@ -298,6 +317,7 @@ fn read_pair(
     let per_point = scaled(g1) || scaled(g2);
     let mut sides: Option<[InverseMass; 2]> = None;
     let mut spring_sum = 0.0f64;
+    let mut spring_vector = [0.0f64; 3];
     for manifold in pair.solver_manifolds() {
         let normal: Vector = manifold.data.normal;
         let sides = match (per_point, sides) {
@@ -346,13 +366,19 @@ fn read_pair(
             if (j > 0.0 || cx.spring) && !balls {
                 let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
                 let separation = (p2 - p1).dot(normal) as f64;
-                deepest = deepest.max(-separation);
+                if -separation > deepest {
+                    deepest = -separation;
+                    deepest_normal = normal.to_array().map(|n| n as f64);
+                }
                 if let (Some([s1, s2]), true) = (sides, cx.spring && separation < 0.0) {
                     // The point's projected mass `r_p`; its spring is `r_p (2 pi f)^2`, the
                     // frequency applied once the pair's softness is known.
                     let compliance = point_compliance(&s1, &s2, normal, &point.data);
                     if compliance > 0.0 {
                         spring_sum -= separation / compliance;
+                        for (a, n) in spring_vector.iter_mut().zip(normal.to_array()) {
+                            *a -= separation / compliance * n as f64;
+                        }
                     }
                 }
             }
@@ -436,17 +462,29 @@ fn read_pair(
         _ => None,
     };
     let boundary = boundary.map(|(collider, sign)| {
-        let mut f = impulse_vector;
-        for (a, t) in f.iter_mut().zip(friction) {
+        // The normal part as the law reads it: the springs along their points' normals.
+        let law_vector = match (cx.spring, per_point) {
+            (false, _) => impulse_vector.map(|j| j * inv_dt),
+            (true, false) => deepest_normal.map(|n| law_force * n),
+            (true, true) => spring_vector.map(|f| omega * f),
+        };
+        let mut force = [0.0; 3];
+        let mut impulse_force = [0.0; 3];
+        for a in 0..3 {
             // The stored friction impulse points opposite to the normal convention
             // (checked by the press's force balance: upper = lower + wall friction).
-            *a = sign * (*a - t) * inv_dt;
+            force[a] = sign * (law_vector[a] - friction[a] * inv_dt);
+            impulse_force[a] = sign * (impulse_vector[a] - friction[a]) * inv_dt;
         }
-        (collider, f, contacts)
+        BoundaryReading {
+            collider,
+            force,
+            impulse_force,
+            contacts,
+        }
     });
     Some(PairReading {
         granules: [g1.map(|g| g as u32), g2.map(|g| g as u32)],
-        normal_force,
         law_force,
         relief,
         overlap,
@@ -662,21 +700,23 @@ fn apply_reading(reading: &PairReading, sums: &mut [ContactSum], out: &mut Gathe
         sum.force += reading.law_force;
         sum.stiffness += reading.relief;
     }
-    if let Some((collider, f, contacts)) = reading.boundary {
-        let normal_force = reading.normal_force;
-        match out.boundary.iter_mut().find(|b| b.collider == collider) {
+    if let Some(r) = &reading.boundary {
+        let normal_force = reading.law_force;
+        match out.boundary.iter_mut().find(|b| b.collider == r.collider) {
             Some(b) => {
-                for (a, v) in b.force.iter_mut().zip(f) {
-                    *a += v;
+                for a in 0..3 {
+                    b.force[a] += r.force[a];
+                    b.impulse_force[a] += r.impulse_force[a];
                 }
                 b.normal_force_sum += normal_force;
-                b.contacts += contacts;
+                b.contacts += r.contacts;
             }
             None => out.boundary.push(BoundaryForce {
-                collider,
-                force: f,
+                collider: r.collider,
+                force: r.force,
+                impulse_force: r.impulse_force,
                 normal_force_sum: normal_force,
-                contacts,
+                contacts: r.contacts,
             }),
         }
     }
