@@ -609,11 +609,15 @@ fn the_ejection_force_is_the_start_inertia_of_a_tablet_without_residual_wall_str
     let (long, _) = eject(60, 0.0);
     let (damped, _) = eject(60, 2000.0);
     let force = |o: &PressOutcome| o.ejection_force_n.expect("ejection ran");
-    // The stress left on the wall after unloading: none to speak of (7e-6 N against 1 kN
-    // under load when written).
+    // The stress left on the wall after unloading: none to speak of, to the resolution of
+    // the wall's springs (its reading). In f32 they resolve an overlap to the spacing of
+    // positions 5 mm from the origin, 4.7e-10 m, about 0.2 N (physical) a contact at the
+    // wall's static spring: measured 0.28 N against 785 N under load; the f64 build reads
+    // 3.6e-5 N against 477 N.
     let residual = short.residual_radial_wall_force_n.expect("unloading ran");
+    let resolution = if cfg!(feature = "f64") { 1e-6 } else { 1e-3 };
     assert!(
-        residual.abs() < 1e-4 * max_radial_n,
+        residual.abs() < resolution * max_radial_n,
         "residual radial force {residual} N against {max_radial_n} N under load"
     );
     // Inertia: twice the ramp, half the acceleration and half the load (7.98 against 4.16 N).

@@ -76,6 +76,9 @@ fn extremely_compressible_granules_reach_full_density_and_carry_rising_load() {
     c.material.compressibility = 1e4;
     c.settings.use_hardening = Hardening::No;
     c.compression.target_pressure_mpa = 200.0;
+    // The stroke ends on the pressure target, not on the default density target (0.95),
+    // which the rigid bed meets at 180-190 MPa.
+    c.compression.target_relative_density = 0.98;
     let run = run_checked(c);
     let loading = converged(&run.rows);
     let curve: Vec<(f64, f64)> = loading
