@@ -94,10 +94,7 @@ impl PowderPipeline {
     /// by default the springs, so that a punch reads the load the granules under it compact
     /// by, without the dashpot's share of a moving contact.
     pub fn force_on(&self, collider: ColliderHandle) -> [f64; 3] {
-        self.boundary
-            .iter()
-            .find(|b| b.collider == collider)
-            .map_or([0.0; 3], |b| b.force)
+        self.boundary_force(collider).map_or([0.0; 3], |b| b.force)
     }
 
     /// The same force with its normal part the solver's impulse over the step
@@ -105,10 +102,13 @@ impl PowderPipeline {
     /// [`force_on`](Self::force_on) at rest; the difference on a moving collider is the
     /// contacts' dashpot share.
     pub fn impulse_force_on(&self, collider: ColliderHandle) -> [f64; 3] {
-        self.boundary
-            .iter()
-            .find(|b| b.collider == collider)
+        self.boundary_force(collider)
             .map_or([0.0; 3], |b| b.impulse_force)
+    }
+
+    /// The last update's reading of one non-granule collider, if a granule touched it.
+    fn boundary_force(&self, collider: ColliderHandle) -> Option<&BoundaryForce> {
+        self.boundary.iter().find(|b| b.collider == collider)
     }
 
     /// The physical force the granules exerted on one non-granule collider at the last
