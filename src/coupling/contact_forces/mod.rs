@@ -462,20 +462,19 @@ fn read_pair(
         _ => None,
     };
     let boundary = boundary.map(|(collider, sign)| {
-        // The normal part as the law reads it: the springs along their points' normals.
-        let law_vector = match (cx.spring, per_point) {
-            (false, _) => impulse_vector.map(|j| j * inv_dt),
+        // The normal part as the solver applied it, and as the law reads it (the springs
+        // along their points' normals).
+        let impulse_normal = impulse_vector.map(|j| j * inv_dt);
+        let law_normal = match (cx.spring, per_point) {
+            (false, _) => impulse_normal,
             (true, false) => deepest_normal.map(|n| law_force * n),
             (true, true) => spring_vector.map(|f| omega * f),
         };
-        let mut force = [0.0; 3];
-        let mut impulse_force = [0.0; 3];
-        for a in 0..3 {
-            // The stored friction impulse points opposite to the normal convention
-            // (checked by the press's force balance: upper = lower + wall friction).
-            force[a] = sign * (law_vector[a] - friction[a] * inv_dt);
-            impulse_force[a] = sign * (impulse_vector[a] - friction[a]) * inv_dt;
-        }
+        // The stored friction impulse points opposite to the normal convention (checked by
+        // the press's force balance: upper = lower + wall friction).
+        let with_friction =
+            |normal: [f64; 3]| std::array::from_fn(|a| sign * (normal[a] - friction[a] * inv_dt));
+        let (force, impulse_force) = (with_friction(law_normal), with_friction(impulse_normal));
         BoundaryReading {
             collider,
             force,
