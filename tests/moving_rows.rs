@@ -149,3 +149,35 @@ fn the_punches_read_the_springs_and_the_impulse_columns_the_dashpot_too() {
         "the moving rows' impulse over spring reading: median {median:.4}"
     );
 }
+
+/// Against another record's curve each row is read over that curve: against the record's
+/// own held points the result is `of_rows`' exactly, and against those points at twice the
+/// pressure every ratio halves (the slower loading a study compares with reads in MPa, so a
+/// curve in other units or of another scene would show at once).
+#[test]
+fn rows_against_another_curve_are_read_over_that_curve() {
+    use rapier_powder::curve::CompactionCurve;
+    let rows = default_rows();
+    let own = CompactionCurve::from_rows(rows);
+    assert_eq!(
+        MovingRowExcess::against(rows, &own, MIN_DENSITY),
+        MovingRowExcess::of_rows(rows, MIN_DENSITY)
+    );
+    let doubled = CompactionCurve::from_points(
+        own.points()
+            .iter()
+            .map(|p| (2.0 * p.pressure_mpa, p.relative_density)),
+    );
+    let (a, b) = (
+        excess(rows),
+        MovingRowExcess::against(rows, &doubled, MIN_DENSITY).expect("rows within the curve"),
+    );
+    assert_eq!(a.rows, b.rows);
+    for (x, y) in [
+        (a.median_ratio, b.median_ratio),
+        (a.max_ratio, b.max_ratio),
+        (a.min_ratio, b.min_ratio),
+    ] {
+        assert!((x - 2.0 * y).abs() <= 1e-12 * x, "{a:?} against {b:?}");
+    }
+}

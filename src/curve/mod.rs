@@ -16,6 +16,7 @@
 //! | Kawakita constants | [`CompactionCurve::kawakita`] | [`fits::kawakita_fit`] |
 //! | pressure at a relative density, for comparing other rows | [`CompactionCurve::pressure_at_log`] | linear in `ln P` between the two held points of the first segment that spans the density |
 //! | how far the rows recorded with the punch moving are from the held curve | [`MovingRowExcess::of_rows`] | each such row's punch pressure over [`CompactionCurve::pressure_at_log`] at its density |
+//! | the same against another record's curve (a slower loading) | [`MovingRowExcess::against`] | each such row's punch pressure over the other curve's [`CompactionCurve::pressure_at_log`] at its density |
 //!
 //! "First segment that spans" reads the curve as recorded: the held points of one stroke rise
 //! in both pressure and density, and a value crossed twice (a point scattered below its
@@ -207,7 +208,18 @@ impl MovingRowExcess {
     /// `min_density`, against the held curve of the same record; `None` when no row can be
     /// compared (fewer than two held points, or none of the rows within their densities).
     pub fn of_rows(rows: &[PressRow], min_density: f64) -> Option<MovingRowExcess> {
-        let curve = CompactionCurve::from_rows(rows);
+        MovingRowExcess::against(rows, &CompactionCurve::from_rows(rows), min_density)
+    }
+
+    /// The same rows against another record's curve, `reference` (a slower loading of the same
+    /// scene, say): each row's punch pressure over `reference`'s at the row's density. `None`
+    /// when no row lies within `reference`'s held densities.
+    pub fn against(
+        rows: &[PressRow],
+        reference: &CompactionCurve,
+        min_density: f64,
+    ) -> Option<MovingRowExcess> {
+        let curve = reference;
         let mut ratios = Vec::new();
         let mut outside = 0;
         for r in rows.iter().filter(|r| {
