@@ -325,7 +325,13 @@ fn print_table(args: &Args, runs: &[Run], reference: Setting) {
                 } else {
                     String::new()
                 };
-                format!("{m:.1} +- {se:.1} MPa{change}{missing}")
+                // One fill has no standard error.
+                let se = if se.is_finite() {
+                    format!(" +- {se:.1}")
+                } else {
+                    String::new()
+                };
+                format!("{m:.1}{se} MPa{change}{missing}")
             }
         };
         let ratio = |median: fn(&Run) -> Option<f64>, max: fn(&Run) -> Option<f64>| match (
