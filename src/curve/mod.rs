@@ -2,10 +2,15 @@
 //! off them.
 //!
 //! A held point is a row recorded with the upper punch at rest after a hold
-//! ([`PressRow::is_held`]: `converged` in [`crate::press::Phase::Compression`]): the bed has reached the plastic
-//! equilibrium of that punch position, so its pressure is the material's, free of the
-//! contacts' rate-dependent share. [`CompactionCurve`] keeps those points in the order they
-//! were recorded and answers the questions every study asks of them:
+//! ([`PressRow::is_held`]: `converged` in [`crate::press::Phase::Compression`]): the
+//! contacts' dashpots are idle and the bed has shed most of the stress it carries while the
+//! punch moves. It is the record's own check, not the material's quasi-static curve: on the
+//! way to a stop the granules yield under that stress, and the hold relaxes the bed beneath
+//! them, so a held curve depends on the loading rate and the hold's length. The default
+//! press's sits about a tenth under a loading slow enough for its moving rows to read its
+//! held ones (docs/press.md, "The held curve against slow loading"); `examples/loading_rate`
+//! measures a scene's. [`CompactionCurve`] keeps the held points in the order they were
+//! recorded and answers the questions every study asks of them:
 //!
 //! | question | method | rule |
 //! |---|---|---|

@@ -268,7 +268,9 @@ pub struct CompressionConfig {
     /// switches it off. Defaults to 0.
     pub increment_heckel: f64,
     /// Steps held at each stop (at least one: its first step closes the approach's last gap,
-    /// so the punch holds exactly on the stop). Defaults to 100.
+    /// so the punch holds exactly on the stop). After a fast approach the held pressure is
+    /// still relaxing (on the default scene 60 steps read 7-9% under its 20), so a curve is
+    /// compared with another at the same hold. Defaults to 100.
     pub hold_steps: usize,
     /// The decelerating punch's smallest travel per step, as a fraction of the compact
     /// height, in (0, 0.01]: the geometric approach (`remaining / decel_steps` a step) never

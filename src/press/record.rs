@@ -82,8 +82,8 @@ pub struct PressRow {
 
 impl PressRow {
     /// True for a held point of the compression: recorded with the punch at rest after a
-    /// hold, free of the contacts' rate-dependent force ([`crate::curve::CompactionCurve`]
-    /// holds these).
+    /// hold, the contacts' dashpots idle ([`crate::curve::CompactionCurve`] holds these, and
+    /// says how far they are from a slow loading).
     pub fn is_held(&self) -> bool {
         self.phase == Phase::Compression && self.converged
     }
