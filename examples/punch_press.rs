@@ -310,6 +310,11 @@ fn print_summary(s: &Summary, out: &Path) {
         "punch press: {} granules, {} steps, {:.1} s",
         s.granules, s.steps, s.wall_time_s
     );
+    if o.compression_budget_spent {
+        println!(
+            "  the compression spent its step budget (compression.max_steps) short of its targets: the record ends at the last held point"
+        );
+    }
     println!(
         "  fill relative density        {:.3}",
         o.fill_relative_density

@@ -313,6 +313,12 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
         ),
         (|c| c.record_every = 0, "record_every", 0.0, "[1, inf)"),
         (
+            |c| c.compression.max_steps = 0,
+            "compression.max_steps",
+            0.0,
+            "[1, inf)",
+        ),
+        (
             |c| c.coupling.force_scale = -1.0,
             "coupling.force_scale",
             -1.0,

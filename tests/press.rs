@@ -282,6 +282,53 @@ fn densifies_balances_and_recovers() {
     }
 }
 
+/// A stroke that spends its step budget short of its targets holds where the punch stands
+/// and says so: no row's punch travels more than the approach's own travel a step (a jump onto
+/// the stop would press the rest of an increment in one step, a pressure spike and a held
+/// point far off the curve), the record ends on a held point, and the outcome marks the
+/// budget spent. The same scene given steps enough reaches its target without the mark.
+#[test]
+fn a_compression_out_of_steps_holds_where_it_stands_and_says_so() {
+    let mut short = small();
+    short.phases.dwell = false;
+    short.phases.unloading = false;
+    let (full, full_rows, _) = run(short.clone());
+    assert!(!full.compression_budget_spent, "{full:?}");
+    let held = converged_loading(&full_rows).len();
+    // Spent between the first and the last held point: mid-approach, most likely.
+    let steps = full_rows
+        .iter()
+        .filter(|r| r.phase == Phase::Compression)
+        .count();
+    short.compression.max_steps = steps / 2;
+    let (cut, rows, _) = run(short);
+    assert!(cut.compression_budget_spent, "{cut:?}");
+    let compression: Vec<&PressRow> = rows
+        .iter()
+        .filter(|r| r.phase == Phase::Compression)
+        .collect();
+    let last = compression.last().expect("compression rows");
+    assert!(last.converged, "the record ends on a held point: {last:?}");
+    let points = converged_loading(&rows).len();
+    assert!(
+        points >= 1 && points < held,
+        "{points} of {held} held points"
+    );
+    // Displacement loading at `speed` mm/s: at most `speed x dt` a step.
+    let Loading::Displacement { speed_mm_per_s } = small().compression.loading else {
+        panic!("the base scene loads at a speed");
+    };
+    let travel = speed_mm_per_s * small().numerics.dt_s;
+    for pair in compression.windows(2) {
+        let step = pair[0].upper_punch_mm - pair[1].upper_punch_mm;
+        assert!(
+            step <= travel * (1.0 + 1e-6) + 1e-9,
+            "step {}: the punch moved {step} mm, more than {travel} mm",
+            pair[1].step
+        );
+    }
+}
+
 #[test]
 fn increments_take_the_larger_of_the_strain_and_the_heckel_step() {
     // Strain 0.08 and Heckel step 0.1 cross at D = 0.52: below it the Heckel step is the

@@ -48,6 +48,8 @@ pub struct Press {
     pub(super) wall_top: f64,
     pub(super) step: usize,
     pub(super) compression_start: usize,
+    /// Whether the compression ended on its step budget, short of a target.
+    pub(super) compression_budget_spent: bool,
     /// Simulated time, s, and its value when compression started.
     pub(super) clock_s: f64,
     pub(super) compression_clock_s: f64,
@@ -328,6 +330,7 @@ impl Press {
             wall_top: height + frame,
             step: 0,
             compression_start: 0,
+            compression_budget_spent: false,
             clock_s: 0.0,
             compression_clock_s: 0.0,
             rows: Vec::new(),

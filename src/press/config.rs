@@ -279,6 +279,12 @@ pub struct CompressionConfig {
     /// elastic overlap. The punch holds exactly on its stop whatever the tolerance (see
     /// `hold_steps`). Defaults to 1e-6.
     pub stop_tolerance: f64,
+    /// The compression's step budget, at least 1: a stroke that has not met a target by then
+    /// holds where its punch stands, records that point and ends
+    /// ([`PressOutcome::compression_budget_spent`](super::PressOutcome::compression_budget_spent)
+    /// says so). A slow loading needs about `ln(1 / (1 - D)) / (strain rate x dt)` steps to
+    /// reach D (200,000 steps at 5e-5 s take 0.1 /s to about D 0.77). Defaults to 200,000.
+    pub max_steps: usize,
 }
 
 impl Default for CompressionConfig {
@@ -295,6 +301,7 @@ impl Default for CompressionConfig {
             increment_heckel: 0.0,
             hold_steps: 100,
             stop_tolerance: 1e-6,
+            max_steps: 200_000,
         }
     }
 }
@@ -436,6 +443,7 @@ impl Default for PressConfig {
                 increment_heckel: 0.2,
                 hold_steps: 20,
                 stop_tolerance: 3e-4,
+                max_steps: 200_000,
             },
             phases: PhasesConfig {
                 unloading_speed_mm_per_s: 60.0,

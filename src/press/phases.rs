@@ -16,8 +16,7 @@ use crate::error::PowderError;
 /// one more, shorter increment.
 pub const TARGET_PRESSURE_AIM: f64 = 0.02;
 
-/// The step budget of the compression and of the ejection: a phase that has not ended by
-/// then stops.
+/// The step budget of the ejection: an ejection that has not ended by then stops.
 const MAX_PHASE_STEPS: usize = 200_000;
 
 /// Steps the unloaded compact must leave the retracted upper punch unloaded before the
@@ -143,9 +142,9 @@ impl Press {
         Ok(())
     }
 
-    /// Whether the compression has used its step budget.
+    /// Whether the compression has used its step budget (`compression.max_steps`).
     fn compression_over_budget(&self) -> bool {
-        self.step - self.compression_start > MAX_PHASE_STEPS
+        self.step - self.compression_start >= self.config.compression.max_steps
     }
 
     /// Stop-and-go compression by a kinematic punch: each increment accelerates, travels,
@@ -157,20 +156,24 @@ impl Press {
             let height = self.upper_y - self.lower_y;
             let (stop, ends_on_density) = self.final_stop(&c, self.next_stop(&c));
             self.approach(&c, stop, height, progress)?;
+            let over_budget = self.compression_over_budget();
             // The hold's first step closes the last gap (at most `stop_tolerance` of the
             // height, the approach's last travel), so each stop is exact: a hold of 0 steps
-            // still takes that one.
-            self.upper_y = stop;
+            // still takes that one. An approach cut short by the budget holds where the punch
+            // stands: a jump onto the stop would press the rest of the increment in one step.
+            if !over_budget {
+                self.upper_y = stop;
+            }
             for _ in 0..c.hold_steps.max(1) {
                 self.loaded_step(Phase::Compression, progress)?;
             }
             let row = self.measure(Phase::Compression, true);
             self.rows.push(row);
-            if row.punch_pressure_mpa >= c.target_pressure_mpa
-                || ends_on_density
-                || row.relative_density >= c.target_relative_density
-                || self.compression_over_budget()
-            {
+            let on_target = row.punch_pressure_mpa >= c.target_pressure_mpa
+                || (ends_on_density && !over_budget)
+                || row.relative_density >= c.target_relative_density;
+            if on_target || over_budget {
+                self.compression_budget_spent = !on_target;
                 return Ok(());
             }
         }
@@ -413,6 +416,7 @@ impl Press {
             granules: (self.granule_count, self.powder.len()),
             steps: self.step,
             force_scale: self.scale,
+            compression_budget_spent: self.compression_budget_spent,
         }
     }
 

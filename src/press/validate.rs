@@ -177,6 +177,7 @@ impl PressConfig {
             (Excluded(0.0), Included(1.0)),
             "",
         )?;
+        count_in_range("compression.max_steps", c.max_steps, 1..)?;
         in_range(
             "compression.stop_tolerance",
             c.stop_tolerance,
