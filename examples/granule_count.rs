@@ -28,6 +28,10 @@ use rapier_powder::report::write_csv;
 use rayon::prelude::*;
 use serde::Serialize;
 
+#[path = "shared/fills.rs"]
+mod fills;
+use fills::{mean_se, pressure_cell};
+
 /// Press one scene at several granule counts and fills; print P at D 0.7 / 0.8 / 0.9.
 #[derive(Parser, Debug)]
 #[command(version, about)]
@@ -98,22 +102,6 @@ fn press(config: PressConfig) -> Result<Run, PowderError> {
         steps: press.steps(),
         wall_s: start.elapsed().as_secs_f64(),
     })
-}
-
-/// Mean and standard error of the values present, and how many there are.
-fn mean_se(values: impl Iterator<Item = Option<f64>>) -> Option<(f64, f64, usize)> {
-    let v: Vec<f64> = values.flatten().collect();
-    let n = v.len();
-    if n == 0 {
-        return None;
-    }
-    let mean = v.iter().sum::<f64>() / n as f64;
-    let se = if n > 1 {
-        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / ((n - 1) * n) as f64).sqrt()
-    } else {
-        f64::NAN
-    };
-    Some((mean, se, n))
 }
 
 fn run(args: &Args) -> Result<(), String> {
@@ -187,21 +175,12 @@ fn run(args: &Args) -> Result<(), String> {
     counts.dedup();
     for n in counts {
         let of_n: Vec<&Run> = runs.iter().filter(|r| r.granules == n).collect();
-        let cell = |i: usize| match mean_se(of_n.iter().map(|r| r.pressures()[i])) {
-            None => "-".to_string(),
-            Some((m, se, k)) => {
-                let change = reference[i]
-                    .filter(|_| n != own)
-                    .map_or(String::new(), |r| {
-                        format!(" ({:+.1}%)", 100.0 * (m / r - 1.0))
-                    });
-                let missing = if k < of_n.len() {
-                    format!(" [{k} fills]")
-                } else {
-                    String::new()
-                };
-                format!("{m:.1} +- {se:.1} MPa{change}{missing}")
-            }
+        let cell = |i: usize| {
+            pressure_cell(
+                of_n.iter().map(|r| r.pressures()[i]),
+                of_n.len(),
+                reference[i].filter(|_| n != own),
+            )
         };
         let density = |i: usize| {
             mean_se(of_n.iter().map(|r| {

@@ -33,6 +33,10 @@ use rapier_powder::report::write_csv;
 use rayon::prelude::*;
 use serde::Serialize;
 
+#[path = "shared/fills.rs"]
+mod fills;
+use fills::{mean_se, pressure_cell};
+
 /// Press one scene at several strain rates and hold lengths; print the held curve and the
 /// moving rows against the slowest loading.
 #[derive(Parser, Debug)]
@@ -133,22 +137,6 @@ fn press(config: PressConfig, setting: Setting, densities: [f64; 3]) -> Result<R
         wall_s: start.elapsed().as_secs_f64(),
         rows,
     })
-}
-
-/// Mean and standard error of the values present, and how many there are.
-fn mean_se(values: impl Iterator<Item = Option<f64>>) -> Option<(f64, f64, usize)> {
-    let v: Vec<f64> = values.flatten().collect();
-    let n = v.len();
-    if n == 0 {
-        return None;
-    }
-    let mean = v.iter().sum::<f64>() / n as f64;
-    let se = if n > 1 {
-        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / ((n - 1) * n) as f64).sqrt()
-    } else {
-        f64::NAN
-    };
-    Some((mean, se, n))
 }
 
 /// The runs' settings and scenes, checked.
@@ -312,27 +300,12 @@ fn print_table(args: &Args, runs: &[Run], reference: Setting) {
         }
         seen.push(s);
         let group = of(s);
-        let cell = |i: usize| match mean_se(group.iter().map(|r| r.pressures()[i])) {
-            None => "-".to_string(),
-            Some((m, se, k)) => {
-                let change = reference_p[i]
-                    .filter(|_| s != reference)
-                    .map_or(String::new(), |p| {
-                        format!(" ({:+.1}%)", 100.0 * (m / p - 1.0))
-                    });
-                let missing = if k < group.len() {
-                    format!(" [{k} fills]")
-                } else {
-                    String::new()
-                };
-                // One fill has no standard error.
-                let se = if se.is_finite() {
-                    format!(" +- {se:.1}")
-                } else {
-                    String::new()
-                };
-                format!("{m:.1}{se} MPa{change}{missing}")
-            }
+        let cell = |i: usize| {
+            pressure_cell(
+                group.iter().map(|r| r.pressures()[i]),
+                group.len(),
+                reference_p[i].filter(|_| s != reference),
+            )
         };
         let ratio = |median: fn(&Run) -> Option<f64>, max: fn(&Run) -> Option<f64>| match (
             mean_se(group.iter().map(|r| median(r))),
