@@ -156,12 +156,12 @@ impl Press {
             let height = self.upper_y - self.lower_y;
             let (stop, ends_on_density) = self.final_stop(&c, self.next_stop(&c));
             self.approach(&c, stop, height, progress)?;
-            let over_budget = self.compression_over_budget();
             // The hold's first step closes the last gap (at most `stop_tolerance` of the
             // height, the approach's last travel), so each stop is exact: a hold of 0 steps
-            // still takes that one. An approach cut short by the budget holds where the punch
+            // still takes that one. An approach the budget cut short holds where the punch
             // stands: a jump onto the stop would press the rest of the increment in one step.
-            if !over_budget {
+            let cut_short = self.upper_y - stop > c.stop_tolerance * height;
+            if !cut_short {
                 self.upper_y = stop;
             }
             for _ in 0..c.hold_steps.max(1) {
@@ -170,9 +170,9 @@ impl Press {
             let row = self.measure(Phase::Compression, true);
             self.rows.push(row);
             let on_target = row.punch_pressure_mpa >= c.target_pressure_mpa
-                || (ends_on_density && !over_budget)
+                || (ends_on_density && !cut_short)
                 || row.relative_density >= c.target_relative_density;
-            if on_target || over_budget {
+            if on_target || self.compression_over_budget() {
                 self.compression_budget_spent = !on_target;
                 return Ok(());
             }
