@@ -224,7 +224,6 @@ impl MovingRowExcess {
         reference: &CompactionCurve,
         min_density: f64,
     ) -> Option<MovingRowExcess> {
-        let curve = reference;
         let mut ratios = Vec::new();
         let mut outside = 0;
         for r in rows.iter().filter(|r| {
@@ -232,7 +231,7 @@ impl MovingRowExcess {
                 && !r.converged
                 && r.relative_density >= min_density
         }) {
-            match curve.pressure_at_log(r.relative_density) {
+            match reference.pressure_at_log(r.relative_density) {
                 Some(held) => ratios.push((r.punch_pressure_mpa / held, r.relative_density)),
                 None => outside += 1,
             }

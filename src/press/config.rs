@@ -282,8 +282,9 @@ pub struct CompressionConfig {
     /// The compression's step budget, at least 1: a stroke that has not met a target by then
     /// holds where its punch stands, records that point and ends
     /// ([`PressOutcome::compression_budget_spent`](super::PressOutcome::compression_budget_spent)
-    /// says so). A slow loading needs about `ln(1 / (1 - D)) / (strain rate x dt)` steps to
-    /// reach D (200,000 steps at 5e-5 s take 0.1 /s to about D 0.77). Defaults to 200,000.
+    /// says so). A strain-rate loading needs about `ln(D / D_fill) / (rate x dt)` steps from
+    /// the fill's density to D, the stops' and holds' aside (200,000 steps at 5e-5 s take
+    /// 0.1 /s from the default fill to about D 0.77). Defaults to 200,000.
     pub max_steps: usize,
 }
 
