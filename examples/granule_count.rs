@@ -30,7 +30,7 @@ use serde::Serialize;
 
 #[path = "shared/fills.rs"]
 mod fills;
-use fills::{mean_se, pressure_cell};
+use fills::{check_fills, mean_se, pressure_cell};
 
 /// Press one scene at several granule counts and fills; print P at D 0.7 / 0.8 / 0.9.
 #[derive(Parser, Debug)]
@@ -105,12 +105,7 @@ fn press(config: PressConfig) -> Result<Run, PowderError> {
 }
 
 fn run(args: &Args) -> Result<(), String> {
-    if !(1..=64).contains(&args.fills) {
-        return Err(format!(
-            "--fills = {} is out of range: allowed [1, 64]",
-            args.fills
-        ));
-    }
+    check_fills(args.fills)?;
     if args.granules.is_empty() {
         return Err("--granules: give at least one count".into());
     }

@@ -35,7 +35,7 @@ use serde::Serialize;
 
 #[path = "shared/fills.rs"]
 mod fills;
-use fills::{mean_se, pressure_cell};
+use fills::{check_fills, mean_se, pressure_cell};
 
 /// Press one scene at several strain rates and hold lengths; print the held curve and the
 /// moving rows against the slowest loading.
@@ -141,12 +141,7 @@ fn press(config: PressConfig, setting: Setting, densities: [f64; 3]) -> Result<R
 
 /// The runs' settings and scenes, checked.
 fn scenes(args: &Args) -> Result<(Vec<(PressConfig, Setting)>, Setting), String> {
-    if !(1..=64).contains(&args.fills) {
-        return Err(format!(
-            "--fills = {} is out of range: allowed [1, 64]",
-            args.fills
-        ));
-    }
+    check_fills(args.fills)?;
     if let Some(r) = args.rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
         return Err(format!(
             "--rates: {r} is out of range: allowed (0, inf) 1/s"

@@ -1,5 +1,16 @@
 //! What the fill-by-fill studies (`granule_count`, `loading_rate`) share.
 
+/// `--fills` in [1, 64], or the error naming it.
+pub fn check_fills(fills: usize) -> Result<(), String> {
+    if (1..=64).contains(&fills) {
+        Ok(())
+    } else {
+        Err(format!(
+            "--fills = {fills} is out of range: allowed [1, 64]"
+        ))
+    }
+}
+
 /// Mean and standard error of the values present, and how many there are; the standard error
 /// is NaN for a single value.
 pub fn mean_se(values: impl Iterator<Item = Option<f64>>) -> Option<(f64, f64, usize)> {
