@@ -281,6 +281,7 @@ impl LawBed {
                             r0: self.r0,
                             modulus: MODULUS,
                             beta: self.beta,
+                            tension: 0.0,
                         };
                         if drive == Drive::Explicit {
                             contact.pressure_at(*radius)

@@ -287,6 +287,13 @@ pub struct Material {
     /// Density of the fully dense solid, kg/m^3, > 0; a new granule has density
     /// `alpha_min * solid_density`. Defaults to 1560 (cellulose).
     pub solid_density: f64,
+    /// Bond strength `sigma_b`, Pa, > 0: two ball granules of bonded materials that touch
+    /// while compacted bond, and the bond breaks when its tensile or shear force passes
+    /// `sigma_b` times its bonded area ([`crate::coupling::bonds`]). The one number to
+    /// calibrate against a measured tablet tensile strength. Omitted (the default): the
+    /// material never bonds, and its granules cost nothing for it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bond_strength_pa: Option<f64>,
 }
 
 impl Default for Material {
@@ -299,6 +306,7 @@ impl Default for Material {
             compression_exponent: None,
             youngs_modulus: 8e9,
             solid_density: 1560.0,
+            bond_strength_pa: None,
         }
     }
 }
@@ -371,7 +379,15 @@ impl Material {
             open(0.0),
             " kg/m^3",
         )?;
+        if let Some(sigma) = self.bond_strength_pa {
+            in_range("material.bond_strength_pa", sigma, open(0.0), " Pa")?;
+        }
         Ok(())
+    }
+
+    /// Whether granules of this material bond ([`Material::bond_strength_pa`] is set).
+    pub fn bonds(&self) -> bool {
+        self.bond_strength_pa.is_some()
     }
 
     /// Reads a material from a RON string (not validated: that needs the settings).

@@ -74,6 +74,23 @@ pub enum PowderError {
         shape: String,
     },
 
+    /// A granule of a bonded material whose shape is not a ball: only balls bond.
+    #[error(
+        "collider {collider:?} has shape {shape} and its material sets material.bond_strength_pa: only Ball granules bond"
+    )]
+    BondedShape {
+        /// The handle's (index, generation).
+        collider: (u32, u32),
+        /// The shape type found.
+        shape: String,
+    },
+
+    /// An update without the world's impulse joints while granules may bond.
+    #[error(
+        "granules of a bonded material (material.bond_strength_pa) need the world's impulse joints: RapierSets::impulse_joints is None"
+    )]
+    BondsNeedJoints,
+
     /// A material id that was never registered.
     #[error("material id {id} is not registered")]
     UnknownMaterial {

@@ -75,8 +75,8 @@ pub mod scene;
 pub use config::{Hardening, Material, Settings};
 pub use coupling::LawForce;
 pub use coupling::{
-    CouplingConfig, GranuleInfo, MaterialId, PowderPipeline, RadiusMapping, RapierSets, StepReport,
-    Totals, UpdateTimings,
+    BOND_JOINT_TAG, BondBreak, BondCounts, BondInfo, CouplingConfig, GranuleInfo, MaterialId,
+    PowderPipeline, RadiusMapping, RapierSets, StepReport, Totals, UpdateTimings,
 };
 pub use error::{FixCommandError, PowderError};
 pub use law::{GranuleState, LawParams, PressureVector};

@@ -72,6 +72,7 @@
 //! negligible (quasi-static compaction), and gravity must be scaled by `s` too (or the law
 //! frozen while a bed settles under real gravity: [`PowderPipeline::set_frozen`]).
 
+pub mod bonds;
 mod config;
 pub mod contact_forces;
 mod handle_index;
@@ -85,11 +86,14 @@ use rayon::prelude::*;
 
 use crate::rapier::geometry::{ColliderHandle, ColliderSet, NarrowPhase};
 use crate::rapier::math::Real;
-use crate::rapier::prelude::{IntegrationParameters, PhysicsWorld, RigidBodySet};
+use crate::rapier::prelude::{
+    ImpulseJointSet, IntegrationParameters, PhysicsWorld, RigidBodySet, SpringCoefficients,
+};
 
 use crate::config::{Material, Settings};
 use crate::error::PowderError;
 use crate::law::{GranuleState, LawParams};
+use bonds::{BondContext, BondGranules, BondNetwork, BondStep};
 use contact_forces::{
     BallReading, ContactSum, GatherContext, GatherOutput, GranuleSphere, GranuleSums, GranuleView,
     gather,
@@ -98,6 +102,7 @@ use handle_index::HandleIndex;
 use rescale::ShapeKind;
 
 pub use crate::law::ContactLoad;
+pub use bonds::{BOND_JOINT_TAG, BondBreak, BondCounts, BondInfo};
 pub use config::{CouplingConfig, DEFAULT_PHI_JAM, MaterialId, RadiusMapping};
 pub use contact_forces::{BoundaryForce, LawForce};
 pub use report::{GranuleInfo, OverlapWarning, StepReport, Totals, UpdateTimings};
@@ -113,6 +118,10 @@ pub struct RapierSets<'a> {
     pub narrow_phase: &'a NarrowPhase,
     /// The step's parameters (`dt`, contact softness).
     pub integration_parameters: &'a IntegrationParameters,
+    /// The impulse joints, where the bonds live: needed once a granule of a bonded material
+    /// is registered ([`Material::bond_strength_pa`]); `None` is refused then, and is free
+    /// otherwise.
+    pub impulse_joints: Option<&'a mut ImpulseJointSet>,
 }
 
 impl<'a> RapierSets<'a> {
@@ -123,6 +132,7 @@ impl<'a> RapierSets<'a> {
             colliders: &mut world.colliders,
             narrow_phase: &world.narrow_phase,
             integration_parameters: &world.integration_parameters,
+            impulse_joints: Some(&mut world.impulse_joints),
         }
     }
 }
@@ -174,6 +184,15 @@ pub struct PowderPipeline {
     /// What an update computes before it commits it (see [`PowderPipeline::update`]).
     next: NextStep,
     boundary: Vec<BoundaryForce>,
+    /// Per granule, its bond strength `sigma_b` (Pa) when it may bond: a ball of a bonded
+    /// material.
+    bond_strength: Vec<Option<f64>>,
+    /// The bonds standing and the pairs whose bond broke.
+    bonds: BondNetwork,
+    /// What the bond pass of an update found, applied at its commit.
+    bond_step: BondStep,
+    /// Per granule `omega` for the bond pass, kept to reuse its allocation.
+    bond_omega: Vec<f64>,
     dropped_total: usize,
     last: StepReport,
     timings: UpdateTimings,
@@ -221,6 +240,10 @@ impl PowderPipeline {
             ball_readings: Vec::new(),
             next: NextStep::default(),
             boundary: Vec::new(),
+            bond_strength: Vec::new(),
+            bonds: BondNetwork::default(),
+            bond_step: BondStep::default(),
+            bond_omega: Vec::new(),
             dropped_total: 0,
             last: StepReport::default(),
             timings: UpdateTimings::default(),
@@ -266,8 +289,8 @@ impl PowderPipeline {
     /// so (the collider's density setting is replaced by a fixed mass).
     ///
     /// Errors: an unknown handle or material, a collider already registered, a collider
-    /// without a parent body, or a shape other than ball, cuboid, capsule, cylinder or convex
-    /// polyhedron.
+    /// without a parent body, a shape other than ball, cuboid, capsule, cylinder or convex
+    /// polyhedron, or a shape other than a ball for a bonded material (only balls bond).
     pub fn add_granule(
         &mut self,
         collider: ColliderHandle,
@@ -293,6 +316,12 @@ impl PowderPipeline {
             collider: collider.into_raw_parts(),
         })?;
         let (kind, r0) = ShapeKind::of(co, collider)?;
+        if entry.material.bonds() && !matches!(kind, ShapeKind::Ball) {
+            return Err(PowderError::BondedShape {
+                collider: collider.into_raw_parts(),
+                shape: format!("{:?}", co.shape().shape_type()),
+            });
+        }
         let volume = 4.0 / 3.0 * std::f64::consts::PI * r0.powi(3);
         let mass = entry.material.alpha_min * entry.material.solid_density * volume;
         co.set_mass(mass as Real);
@@ -315,6 +344,7 @@ impl PowderPipeline {
         self.p_this.push(0.0);
         self.sphere.push(GranuleSphere::UNKNOWN);
         self.motion.push(Real::INFINITY);
+        self.bond_strength.push(entry.material.bond_strength_pa);
         Ok(i)
     }
 
@@ -350,6 +380,7 @@ impl PowderPipeline {
         retain(&mut self.p_this, &keep);
         retain(&mut self.sphere, &keep);
         retain(&mut self.motion, &keep);
+        retain(&mut self.bond_strength, &keep);
         self.index.rebuild(&self.handles);
         self.auto_scale_at_hz = None;
         self.dropped_total += dropped;
@@ -370,8 +401,14 @@ impl PowderPipeline {
             colliders,
             narrow_phase,
             integration_parameters: params,
+            impulse_joints,
         } = sets;
         let start = Instant::now();
+        let bonding = self.bond_strength.iter().any(Option::is_some) || self.bonds.len() > 0;
+        let mut joints = match impulse_joints {
+            None if bonding => return Err(PowderError::BondsNeedJoints),
+            joints => joints,
+        };
         self.resolve_force_scale(params)?;
         // One pass over the granule colliders: the refresh also finds removed ones, which
         // are dropped once the update has committed (a removed granule's law is not run).
@@ -407,21 +444,50 @@ impl PowderPipeline {
             },
         );
 
+        if bonding {
+            self.bond_omega.clear();
+            let (states, materials) = (&self.state, &self.materials);
+            self.bond_omega.extend(
+                self.material_of
+                    .iter()
+                    .zip(states)
+                    .map(|(&m, s)| materials[m as usize].params.omega(s.alpha())),
+            );
+            let mut step = std::mem::take(&mut self.bond_step);
+            let cx = self.bond_context(colliders, bodies, params, &self.next.sphere);
+            if let Some(joints) = joints.as_deref() {
+                self.bonds.read(&cx, joints, &self.candidates, &mut step);
+            }
+            self.bond_step = step;
+        }
         let gathered = Instant::now();
         let dt = params.dt as f64;
         let law_runs = !self.frozen && dt > 0.0;
         if law_runs {
-            self.run_law(dt, (!all_present).then_some(&*colliders))?;
+            self.run_law(dt, (!all_present).then_some(&*colliders), bonding)?;
         }
         let stepped = Instant::now();
         self.commit(law_runs);
         self.boundary = boundary;
+        if let (true, Some(joints)) = (bonding, joints.as_deref_mut()) {
+            let softness = SpringCoefficients::new(
+                params.contact_softness.natural_frequency,
+                params.contact_softness.damping_ratio,
+            );
+            let mut network = std::mem::take(&mut self.bonds);
+            let cx = self.bond_context(colliders, bodies, params, &self.sphere);
+            network.commit(&self.bond_step, &cx, softness, joints);
+            self.bonds = network;
+        }
         let dropped = if all_present {
             0
         } else {
             self.drop_removed(colliders)
         };
         let resized = self.rescale(colliders, bodies);
+        if let (true, Some(joints)) = (bonding, joints) {
+            self.bonds.follow_radii(&self.index, &self.radius, joints);
+        }
         self.timings = UpdateTimings {
             refresh: refreshed - start,
             gather: gathered - refreshed,
@@ -446,6 +512,7 @@ impl PowderPipeline {
             max_overlap,
             mean_overlap,
             overlap_warning,
+            bonds: self.bonds.counts(),
         };
         Ok(self.last.clone())
     }
@@ -516,6 +583,31 @@ impl PowderPipeline {
         self.update(RapierSets::from_world(world))
     }
 
+    /// What the bond passes read: the granules as this update refreshed them.
+    fn bond_context<'a>(
+        &'a self,
+        colliders: &'a ColliderSet,
+        bodies: &'a RigidBodySet,
+        params: &IntegrationParameters,
+        spheres: &'a [GranuleSphere],
+    ) -> BondContext<'a> {
+        BondContext {
+            granules: BondGranules {
+                index: &self.index,
+                handles: &self.handles,
+                strength: &self.bond_strength,
+                omega: &self.bond_omega,
+                radius: &self.radius,
+                r0: &self.r0,
+                spheres,
+            },
+            bodies,
+            colliders,
+            substeps_over_dt: params.num_solver_iterations.max(1) as f64 / params.dt as f64,
+            force_scale: self.config.force_scale,
+        }
+    }
+
     /// Step 1: each granule's centre, the step's motion and its reach (see
     /// [`contact_forces`]'s skip test), into the next step's buffers, which it sizes for the
     /// granules. One pass over the granule colliders in registration order. Returns whether
@@ -580,7 +672,13 @@ impl PowderPipeline {
     /// not depend on the thread count: every granule is independent, and the error is that
     /// of the first failing granule in registration order. With `removed` (some colliders
     /// left the set) a granule whose collider is gone keeps its state: it is dropped next.
-    fn run_law(&mut self, dt: f64, removed: Option<&ColliderSet>) -> Result<(), PowderError> {
+    fn run_law(
+        &mut self,
+        dt: f64,
+        removed: Option<&ColliderSet>,
+        bonding: bool,
+    ) -> Result<(), PowderError> {
+        let tension = bonding.then_some(&*self.bond_step.tension);
         let parallel = self.handles.len() >= self.config.parallel_threshold;
         let materials = &self.materials;
         let NextStep {
@@ -609,6 +707,7 @@ impl PowderPipeline {
                 r0: r0[i],
                 modulus: scale * entry.material.youngs_modulus,
                 beta: entry.beta,
+                tension: tension.map_or(0.0, |t| t[i]),
             };
             let p = if return_mapping {
                 granule.consistent_pressure_knowing(next, dt, &entry.params, Some(law_radius[i]))

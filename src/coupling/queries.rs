@@ -1,6 +1,7 @@
 //! The plugin's read-only queries: per granule, per boundary collider, for the whole set, and
 //! the force scale between simulated and physical forces.
 
+use super::bonds::{BondInfo, largest_cluster};
 use super::{GranuleInfo, MaterialId, PowderPipeline, StepReport, Totals, UpdateTimings};
 use crate::coupling::contact_forces::BoundaryForce;
 use crate::law::GranuleState;
@@ -31,6 +32,23 @@ impl PowderPipeline {
     /// Where the last successful update spent its time, per phase.
     pub fn last_timings(&self) -> &UpdateTimings {
         &self.timings
+    }
+
+    /// The standing bonds as the last update read them (none unless a material bonds).
+    pub fn bonds(&self) -> impl Iterator<Item = BondInfo> + '_ {
+        self.bonds.infos(self.config.force_scale)
+    }
+
+    /// How many bonds the collider's granule has lost (broken or removed) since the start.
+    pub fn broken_bonds_of(&self, collider: ColliderHandle) -> u32 {
+        self.bonds.breaks_of(collider)
+    }
+
+    /// The largest set of granules joined by standing bonds: its granules' indices and its
+    /// share of the granules' mass (one granule alone is a set; 0 without granules). A tablet
+    /// that holds together is one set of share near 1.
+    pub fn largest_bonded_cluster(&self) -> (Vec<usize>, f64) {
+        largest_cluster(self.bonds.granule_pairs(&self.index), &self.mass)
     }
 
     /// The granule index of a collider, if it is a granule.

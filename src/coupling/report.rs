@@ -3,6 +3,7 @@
 use std::time::Duration;
 
 use super::MaterialId;
+use super::bonds::BondCounts;
 use crate::law::PressureVector;
 use crate::rapier::geometry::ColliderHandle;
 
@@ -31,6 +32,9 @@ pub struct StepReport {
     /// Set when `max_overlap` exceeds the configured bound: the compact's geometry is then
     /// dominated by contact softness (raise the contact frequency or lower `force_scale`).
     pub overlap_warning: Option<OverlapWarning>,
+    /// Bonds standing, formed and broken ([`crate::coupling::bonds`]); all zero when no
+    /// material bonds.
+    pub bonds: BondCounts,
 }
 
 /// Where the last successful [`PowderPipeline::update`](super::PowderPipeline::update) spent

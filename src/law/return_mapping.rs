@@ -13,8 +13,8 @@ use super::{GranuleState, LawParams};
 /// | quantity | formula | unit |
 /// |---|---|---|
 /// | radius after `da` | `r(da) = r0 (alpha_min / alpha')^beta`, `alpha'` the relaxed alpha ([`GranuleState::relaxed_alpha`]) for the target `alpha_target + da` | m |
-/// | force after `da` | `F(da) = max(0, F - K (r_c - r(da)))`, `r_c` the collider's radius in the step | N |
-/// | pressure after `da` | `p(da) = F(da) / (4 pi r(da)^2 s Y)` | - |
+/// | force after `da` | `F(da) = max(0, F - K (r_c - r(da))) - T`, `r_c` the collider's radius in the step, `T` the bonds' tension | N |
+/// | pressure after `da` | `p(da) = F(da) / (4 pi r(da)^2 s Y)` (negative where the bonds pull harder than the contacts push) | - |
 /// | consistency | `da = L(p(da))`, `L(p)` the law's target increment for the pressure `p` | - |
 ///
 /// `r(0)` is the law's radius of the granule as it stands, which the collider holds within
@@ -46,13 +46,17 @@ pub struct ContactLoad {
     pub modulus: f64,
     /// The radius mapping's exponent `beta` (`r = r0 (alpha_min / alpha)^beta`), -.
     pub beta: f64,
+    /// The tensile force `T` of the granule's bonds, N, >= 0 (0 without bonds): it is taken
+    /// off the contacts' push, so a granule whose bonds pull reads a negative pressure and
+    /// the law's tension branch acts. The shrink's relief does not change it.
+    pub tension: f64,
 }
 
 impl ContactLoad {
-    /// The pressure the contacts carry with the collider at radius `r` (m):
-    /// `max(0, F - K (r_c - r)) / (4 pi r^2 s Y)`, dimensionless.
+    /// The pressure the contacts and bonds carry with the collider at radius `r` (m):
+    /// `(max(0, F - K (r_c - r)) - T) / (4 pi r^2 s Y)`, dimensionless.
     pub fn pressure_at(&self, r: f64) -> f64 {
-        let f = (self.force - self.stiffness * (self.radius - r)).max(0.0);
+        let f = (self.force - self.stiffness * (self.radius - r)).max(0.0) - self.tension;
         f / (4.0 * std::f64::consts::PI * r * r * self.modulus)
     }
 
@@ -189,6 +193,7 @@ mod tests {
                 r0,
                 modulus,
                 beta: 0.4,
+                tension: 0.0,
             };
             let p = load.consistent_pressure(&state, 1e-4, &params);
             let mut stepped = state;

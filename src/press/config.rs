@@ -407,6 +407,7 @@ impl Default for PressConfig {
                 compression_exponent: Some(2.0),
                 youngs_modulus: 8e9,
                 solid_density: 1560.0,
+                bond_strength_pa: None,
             },
             settings: Settings {
                 alpha_relaxation_time: 0.0,

@@ -112,7 +112,7 @@ fn skipping_pairs_apart_changes_no_sum() {
                 }
             }
         }
-        p.run_law(params.dt as f64, None).unwrap();
+        p.run_law(params.dt as f64, None, false).unwrap();
         p.commit(true);
         p.rescale(&mut world.colliders, &mut world.bodies);
     }
