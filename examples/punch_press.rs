@@ -24,7 +24,7 @@ use std::time::Instant;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use rapier_powder::curve::{CompactionCurve, MovingRowExcess};
-use rapier_powder::press::{Phase, Press, PressConfig, PressOutcome, PressRow};
+use rapier_powder::press::{DiametralRow, Phase, Press, PressConfig, PressOutcome, PressRow};
 use rapier_powder::report::fits::{HeckelFit, KawakitaFit};
 use rapier_powder::report::vtk::write_granules_vtk;
 use rapier_powder::report::{LinePlot, Mark, write_csv};
@@ -158,6 +158,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         kawakita,
     };
     write_outputs(&scratch, rows, &summary)?;
+    write_tablet_outputs(&scratch, rows, press.diametral_rows())?;
     if args.vtk_every.is_none() {
         let _ = std::fs::remove_dir(scratch.join("vtk"));
     }
@@ -304,6 +305,44 @@ fn write_outputs(
     Ok(())
 }
 
+/// The ejection profile (`ejection.png`: the wall's friction load against the lower punch's
+/// travel) and, after a diametral test, `diametral.csv` and `diametral.png`.
+fn write_tablet_outputs(
+    out: &Path,
+    rows: &[PressRow],
+    diametral: &[DiametralRow],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let ejection: Vec<&PressRow> = rows.iter().filter(|r| r.phase == Phase::Ejection).collect();
+    if let Some(first) = ejection.first() {
+        let profile: Vec<(f64, f64)> = ejection
+            .iter()
+            .map(|r| (r.lower_punch_mm - first.lower_punch_mm, -r.wall_friction_n))
+            .collect();
+        LinePlot::new(
+            "Ejection: the die wall's friction on the tablet",
+            "lower punch travel (mm)",
+            "ejection force (N)",
+        )
+        .with("wall friction load", profile, Mark::Line)
+        .write_png(&out.join("ejection.png"))?;
+    }
+    if !diametral.is_empty() {
+        write_csv(&out.join("diametral.csv"), diametral)?;
+        let curve: Vec<(f64, f64)> = diametral
+            .iter()
+            .map(|r| (2.0 * r.platen_travel_mm, r.force_n))
+            .collect();
+        LinePlot::new(
+            "Diametral compression of the ejected tablet",
+            "platen closure (mm)",
+            "diametral force (N)",
+        )
+        .with("mean platen load", curve, Mark::Line)
+        .write_png(&out.join("diametral.png"))?;
+    }
+    Ok(())
+}
+
 fn print_summary(s: &Summary, out: &Path) {
     let o = &s.outcome;
     println!(
@@ -353,6 +392,27 @@ fn print_summary(s: &Summary, out: &Path) {
     }
     if let Some(f) = o.ejection_force_n {
         println!("  ejection force               {f:.1} N");
+    }
+    if let Some(t) = &o.tablet {
+        println!(
+            "  intact mass fraction         {:.3}",
+            t.intact_mass_fraction
+        );
+        println!(
+            "  out-of-die recovery          {:.2} % thickness, {:.2} % diameter",
+            t.out_of_die_recovery_percent, t.out_of_die_diameter_recovery_percent
+        );
+        if let (Some(st), Some(f)) = (t.tensile_strength_mpa, t.diametral_peak_force_n) {
+            println!(
+                "  tensile strength             {st:.2} MPa (peak {f:.1} N, d {:.2} mm, t {:.2} mm{})",
+                t.diameter_mm,
+                t.thickness_mm,
+                if t.broke == Some(true) { "" } else { ", did not break" }
+            );
+        }
+        if let Some(c) = o.capping_index {
+            println!("  capping index                {c:.2}");
+        }
     }
     println!(
         "  max overlap / radius         {:.2} %",

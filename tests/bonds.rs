@@ -13,7 +13,7 @@ mod common;
 use approx::assert_relative_eq;
 use rapier_powder::rapier::prelude::*;
 use rapier_powder::{
-    BOND_JOINT_TAG, BondCounts, CouplingConfig, Material, PowderError, PowderPipeline, RapierSets,
+    BOND_JOINT_TAG, LawParams, BondCounts, CouplingConfig, Material, PowderError, PowderPipeline, RapierSets,
     Settings,
 };
 
@@ -131,7 +131,15 @@ impl Pair {
 #[test]
 fn a_pressed_pair_bonds_with_the_area_of_its_compaction() {
     let mut p = pair(bonded_material());
-    p.press(2.0, 300);
+    for _ in 0..300 {
+        p.step_with([0.0, -2.0, 0.0], false);
+    }
+    // Pressed, the bond is pending: the contact carries the load, no joint yet.
+    assert_eq!(p.bond().joint, None);
+    assert!(p.w.impulse_joints.is_empty());
+    for _ in 0..300 {
+        p.step_with([0.0, 0.0, 0.0], false);
+    }
     let bond = p.bond();
     let omega: f64 = p
         .granules
@@ -146,11 +154,13 @@ fn a_pressed_pair_bonds_with_the_area_of_its_compaction() {
     // The largest omega the pair reached while touching: omega now, since nothing dilated.
     let area = omega * std::f64::consts::PI * (R as f64).powi(2);
     assert_relative_eq!(bond.area_m2, area, max_relative = 1e-6);
-    assert_relative_eq!(bond.breaking_force_n, SIGMA_B * area, max_relative = 1e-12);
-    let joint =
-        p.w.impulse_joints
-            .get(bond.joint)
-            .expect("the bond's joint");
+    assert_relative_eq!(bond.breaking_force_n, SIGMA_B * bond.area_m2, max_relative = 1e-12);
+    // Set once the release opened the contact: its joint stands in the world.
+    let joint = p
+        .w
+        .impulse_joints
+        .get(bond.joint.expect("set"))
+        .expect("the bond's joint");
     assert_eq!(joint.data.user_data, BOND_JOINT_TAG);
     // One bonded cluster of both granules.
     let (members, share) = p.powder.largest_bonded_cluster();
@@ -228,33 +238,40 @@ fn a_granule_under_tension_dilates_by_the_manuals_tension_branch() {
     p.press(2.0, 300);
     let i = p.powder.index_of(p.granules[1]).unwrap();
     let before = p.powder.granule(i).unwrap();
+    let mut law = p.powder.states()[i];
+    let params = LawParams::new(&bonded_material(), &common::instant_settings()).unwrap();
+    let dt = p.w.integration_parameters.dt as f64;
     let strength = (1e-4 * p.bond().breaking_force_n) as Real;
-    // Pulled to half the bond's strength and held.
+    // Pulled to half the bond's strength and held; the law stepped alone along the pressures
+    // the granule was handed.
     let mut lowest = f64::INFINITY;
     for k in 1..=3000 {
         let f = 0.5 * strength * (k.min(2000) as Real / 2000.0);
         p.step_with([0.0, f, 0.0], false);
-        lowest = lowest.min(p.powder.granule(i).unwrap().p_this);
+        let p_this = p.powder.granule(i).unwrap().p_this;
+        law.step(p_this, dt, &params).unwrap();
+        lowest = lowest.min(p_this);
     }
     let after = p.powder.granule(i).unwrap();
     assert_eq!(p.powder.bonds().count(), 1, "held at half its strength");
     // The bond's pull is the granule's only load: a negative pressure of T / (4 pi r^2 s Y).
     let tension = p.bond().tension_n * 1e-4;
+    assert_relative_eq!(tension, 0.5 * strength as f64, max_relative = 0.01);
+    assert_eq!(after.contact_force, 0.0, "apart");
     // The return mapping hands the law the pressure consistent with the granule's growth,
     // which its relief reads as pressing back into its neighbour: within 1% here.
-    assert_eq!(after.contact_force, 0.0, "apart");
     let expected = -tension / (4.0 * std::f64::consts::PI * after.radius.powi(2) * 8e5);
     assert_relative_eq!(after.p_this, expected, max_relative = 0.01);
-    assert_relative_eq!(tension, 0.5 * strength as f64, max_relative = 0.01);
-    // elastic_dilation no, p below min(0, p_lower): alpha_target falls by d c0 per unit of
-    // pressure below the lowest reached before, so by d c0 |lowest| in all.
-    let drop = 0.05 * 50.0 * -lowest;
-    assert!(drop > 1e-4, "{drop}");
-    assert_relative_eq!(
-        before.alpha_target - after.alpha_target,
-        drop,
-        max_relative = 1e-9
-    );
+    // The granule followed the law along that path exactly, and the path went through the
+    // tension branch (elastic_dilation no, p < min(0, p_lower)): alpha_target fell by
+    // d c0 per unit of pressure below the last, at least d c0 (min(0, p_lower) - lowest) in
+    // all, `p_lower` the granule's at the start of the pull.
+    assert_eq!(p.powder.states()[i], law);
+    let fall = before.alpha_target - after.alpha_target;
+    let from = before.pressure.max_lower.min(0.0);
+    assert!(lowest < from, "{lowest} {from}");
+    assert!(fall >= 0.05 * 50.0 * (from - lowest) * (1.0 - 1e-9), "{fall} {lowest} {from}");
+    assert!(fall > 1e-4, "{fall}");
     assert_eq!(after.alpha, after.alpha_target, "instant relaxation");
 }
 

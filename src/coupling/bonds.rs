@@ -6,7 +6,8 @@
 //! | quantity | formula | unit |
 //! |---|---|---|
 //! | pair compaction | `omega_ij = (omega_i + omega_j) / 2`, `omega = (alpha - alpha_min) / (1 - alpha_min)` | - |
-//! | formation | two ball granules whose materials both bond ([`Material::bond_strength_pa`](crate::Material::bond_strength_pa)) touch (`r_i + r_j > |c_i - c_j|`) with `omega_ij > 0` | - |
+//! | formation | two ball granules whose materials both bond ([`Material::bond_strength_pa`](crate::Material::bond_strength_pa)) touch (`r_i + r_j > |c_i - c_j|`) with `omega_ij > 0`: the bond is pending, its contact carrying the pair's load | - |
+//! | setting | a pending bond's contact opens (`r_i + r_j <= |c_i - c_j|`, the bed unloading): its joint is made with the pair as it stands, no stretch and no shear | - |
 //! | bonded area | `A_ij = omega_ij,max pi r*^2`, `r* = 2 r0_i r0_j / (r0_i + r0_j)`, the largest `omega_ij` the pair reached while touching | m^2 |
 //! | bond strength | `sigma_b = min(sigma_b,i, sigma_b,j)` | Pa |
 //! | bond stretch | anchors at the two surfaces on the bond's axis, `e = x_2 - x_1`; normal part `e_n = e . n` (tension positive), shear part `e_t = e - e_n n` | m |
@@ -16,6 +17,11 @@
 //! | breaks by shear | `F_t > s sigma_b A_ij` (the shear strength is the tensile one) | - |
 //! | breaks by range | `sqrt(max(0, e_n)^2 + |e_t|^2) > 0.05 min(r_i, r_j)` | - |
 //! | law's force | `F_i = sum contact springs - sum_bonds F_n`: a granule whose bonds pull reads a negative pressure | N |
+//!
+//! A bond carries load only once set: while its pair is pressed the contact carries the load
+//! and its friction the shear, as in an unbonded bed, so the compaction curve is the unbonded
+//! one (a bond locked while the bed still rearranges under the punch would take the
+//! rearrangement as shear and break; measured, the default scene broke 95% of its bonds so).
 //!
 //! `s` is the force scale (`CouplingConfig::force_scale`): a bond breaks at the physical
 //! force `sigma_b A_ij`, which the simulation carries as `s sigma_b A_ij`, as it carries every
@@ -56,7 +62,7 @@
 //! in the rule: `sigma_b` is a number calibrated against a measured tensile strength, not a
 //! measured interface strength.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use crate::rapier::dynamics::{
     GenericJoint, ImpulseJointHandle, ImpulseJointSet, JointAxesMask, JointAxis, RigidBodyHandle,
@@ -95,8 +101,9 @@ pub enum BondBreak {
 pub struct BondInfo {
     /// The two granules' colliders.
     pub colliders: [ColliderHandle; 2],
-    /// Its joint in the world's `ImpulseJointSet`.
-    pub joint: ImpulseJointHandle,
+    /// Its joint in the world's `ImpulseJointSet` once set (`None` while its pair is still
+    /// pressed).
+    pub joint: Option<ImpulseJointHandle>,
     /// Bonded area `A`, m^2.
     pub area_m2: f64,
     /// Bond strength `sigma_b`, Pa.
@@ -114,8 +121,10 @@ pub struct BondInfo {
 pub struct BondCounts {
     /// Bonds standing after the update.
     pub standing: usize,
-    /// Bonds formed by the update.
+    /// Bonds formed by the update (pending: their pair still pressed).
     pub formed: usize,
+    /// Pending bonds set by the update (their contact opened; their joints made).
+    pub set: usize,
     /// Bonds broken by tension.
     pub broken_tension: usize,
     /// Bonds broken by shear.
@@ -136,23 +145,47 @@ impl BondCounts {
 #[derive(Debug, Clone)]
 struct Bond {
     colliders: [ColliderHandle; 2],
-    bodies: [RigidBodyHandle; 2],
-    joint: ImpulseJointHandle,
-    /// The bond's axis in each body's frame, unit, pointing from granule 0 to granule 1.
-    axis: [Vector; 2],
-    /// The joint frames' rotations in each body's frame (X along `axis`), one frame in the
-    /// world at formation.
-    rotation: [Rotation; 2],
-    /// Each collider's centre in its body's frame, m.
-    centre: [Vector; 2],
-    /// The radii the anchors were last set at, m.
-    anchor_radius: [f64; 2],
+    /// The joint and its frames once the bond is set (`None` while the pair is pressed).
+    set: Option<SetBond>,
     area: f64,
     /// The largest `omega_ij` reached while touching.
     omega: f64,
     strength: f64,
     tension: f64,
     shear: f64,
+}
+
+/// A set bond's joint and its frames.
+#[derive(Debug, Clone)]
+struct SetBond {
+    bodies: [RigidBodyHandle; 2],
+    joint: ImpulseJointHandle,
+    /// The bond's axis in each body's frame, unit, pointing from granule 0 to granule 1.
+    axis: [Vector; 2],
+    /// The joint frames' rotations in each body's frame (X along `axis`), one frame in the
+    /// world when set.
+    rotation: [Rotation; 2],
+    /// Each collider's centre in its body's frame, m.
+    centre: [Vector; 2],
+    /// The radii the anchors were last set at, m.
+    anchor_radius: [f64; 2],
+    /// Half the gap between the surfaces when the bond was set, m: each anchor stands this
+    /// far past its surface, so the bond is set without stretch.
+    half_gap: f64,
+}
+
+/// One bond's reading after a step.
+#[derive(Debug, Clone, Copy)]
+enum Reading {
+    /// Still pressed, or its contact has just opened (`open`: the bond is set at the commit).
+    Pending { omega: f64, area: f64, open: bool },
+    /// Set: its forces (simulated N) and its largest omega and area.
+    Set {
+        tension: f64,
+        shear: f64,
+        omega: f64,
+        area: f64,
+    },
 }
 
 /// A bond to form at the commit.
@@ -169,8 +202,8 @@ struct NewBond {
 pub(crate) struct BondStep {
     /// Per granule, the sum of its bonds' tensile forces, N (simulated).
     pub(crate) tension: Vec<f64>,
-    /// Per bond: `(tension, shear, largest omega, area)` or the reason it breaks.
-    readings: Vec<Result<(f64, f64, f64, f64), BondBreak>>,
+    /// Per bond, its reading or the reason it breaks.
+    readings: Vec<Result<Reading, BondBreak>>,
     forms: Vec<NewBond>,
 }
 
@@ -178,7 +211,7 @@ pub(crate) struct BondStep {
 #[derive(Debug, Clone, Default)]
 pub(crate) struct BondNetwork {
     bonds: Vec<Bond>,
-    bonded: HashMap<(u64, u64), usize>,
+    bonded: HashSet<(u64, u64)>,
     /// Pair key -> the pair's largest `omega_ij` when its bond broke.
     broken: HashMap<(u64, u64), f64>,
     counts: BondCounts,
@@ -229,7 +262,7 @@ pub(crate) struct BondContext<'a> {
 }
 
 impl BondNetwork {
-    /// Bonds standing.
+    /// Bonds standing (set or pending).
     pub(crate) fn len(&self) -> usize {
         self.bonds.len()
     }
@@ -246,7 +279,7 @@ impl BondNetwork {
     pub(crate) fn infos(&self, force_scale: f64) -> impl Iterator<Item = BondInfo> + '_ {
         self.bonds.iter().map(move |b| BondInfo {
             colliders: b.colliders,
-            joint: b.joint,
+            joint: b.set.as_ref().map(|s| s.joint),
             area_m2: b.area,
             strength_pa: b.strength,
             breaking_force_n: b.strength * b.area,
@@ -265,9 +298,9 @@ impl BondNetwork {
             .filter_map(|b| Some([index.get(b.colliders[0])?, index.get(b.colliders[1])?]))
     }
 
-    /// Reads every bond's stretch after the step, finds the breaks and the new bonds among
-    /// the gather's pairs (`candidates`: `[edge, granule, granule]`), into `out`. Changes
-    /// nothing of the network or the world.
+    /// Reads every bond after the step, finds the breaks, the bonds to set and the new bonds
+    /// among the gather's pairs (`candidates`: `[edge, granule, granule]`), into `out`.
+    /// Changes nothing of the network or the world.
     pub(crate) fn read(
         &self,
         cx: &BondContext<'_>,
@@ -282,7 +315,7 @@ impl BondNetwork {
         out.forms.clear();
         for bond in &self.bonds {
             let reading = self.read_bond(bond, cx, joints);
-            if let (Ok((tension, ..)), Some(a), Some(b)) = (
+            if let (Ok(Reading::Set { tension, .. }), Some(a), Some(b)) = (
                 reading,
                 g.index.get(bond.colliders[0]),
                 g.index.get(bond.colliders[1]),
@@ -302,11 +335,11 @@ impl BondNetwork {
                 continue;
             };
             let omega = 0.5 * (g.omega[a] + g.omega[b]);
-            if omega <= 0.0 || !(touching(g, a, b)) {
+            if omega <= 0.0 || !touching(g, a, b) {
                 continue;
             }
             let key = pair_key(g.handles[a], g.handles[b]);
-            if self.bonded.contains_key(&key) {
+            if self.bonded.contains(&key) {
                 continue;
             }
             if self
@@ -325,21 +358,15 @@ impl BondNetwork {
         }
     }
 
-    /// One bond's `(tension, shear, largest omega, area)` after the step, or why it breaks.
+    /// One bond's reading after the step, or why it breaks.
     fn read_bond(
         &self,
         bond: &Bond,
         cx: &BondContext<'_>,
         joints: &ImpulseJointSet,
-    ) -> Result<(f64, f64, f64, f64), BondBreak> {
+    ) -> Result<Reading, BondBreak> {
         let g = &cx.granules;
-        let (Some(a), Some(b)) = (
-            g.index.get(bond.colliders[0]),
-            g.index.get(bond.colliders[1]),
-        ) else {
-            return Err(BondBreak::Removed);
-        };
-        let (Some(rb1), Some(rb2)) = (cx.bodies.get(bond.bodies[0]), cx.bodies.get(bond.bodies[1]))
+        let (Some(a), Some(b)) = (g.index.get(bond.colliders[0]), g.index.get(bond.colliders[1]))
         else {
             return Err(BondBreak::Removed);
         };
@@ -348,12 +375,29 @@ impl BondNetwork {
         {
             return Err(BondBreak::Removed);
         }
+        let touches = touching(g, a, b);
+        let (mut omega, mut area) = (bond.omega, bond.area);
+        let pair_omega = 0.5 * (g.omega[a] + g.omega[b]);
+        if pair_omega > omega && touches {
+            omega = pair_omega;
+            area = omega * reduced_area(g.r0[a], g.r0[b]);
+        }
+        let Some(set) = &bond.set else {
+            return Ok(Reading::Pending {
+                omega,
+                area,
+                open: !touches,
+            });
+        };
+        let (Some(rb1), Some(rb2)) = (cx.bodies.get(set.bodies[0]), cx.bodies.get(set.bodies[1]))
+        else {
+            return Err(BondBreak::Removed);
+        };
         let (p1, p2) = (rb1.position(), rb2.position());
-        let local1 = bond.centre[0] + bond.axis[0] * bond.anchor_radius[0] as Real;
-        let local2 = bond.centre[1] - bond.axis[1] * bond.anchor_radius[1] as Real;
-        let x1 = to_f64(p1.transform_point(local1));
-        let x2 = to_f64(p2.transform_point(local2));
-        let n = to_f64(p1.rotation * bond.axis[0]);
+        let (f1, f2) = set.frames();
+        let x1 = to_f64(p1.transform_point(f1.translation));
+        let x2 = to_f64(p2.transform_point(f2.translation));
+        let n = to_f64(p1.rotation * set.axis[0]);
         let e: [f64; 3] = std::array::from_fn(|k| x2[k] - x1[k]);
         let e_n = dot(e, n);
         let e_t: [f64; 3] = std::array::from_fn(|k| e[k] - e_n * n[k]);
@@ -364,8 +408,8 @@ impl BondNetwork {
         }
         // The solver's own force: the joint's impulses of the step's last substep (the
         // limit's on the normal axis, the locked axes' in shear) over the substep. The normal
-        // impulse is read only while the surfaces are apart (the limit row is then active).
-        let Some(joint) = joints.get(bond.joint) else {
+        // impulse is read only while the anchors are apart (the limit row is then active).
+        let Some(joint) = joints.get(set.joint) else {
             return Err(BondBreak::Removed);
         };
         let per_substep = cx.substeps_over_dt;
@@ -375,76 +419,100 @@ impl BondNetwork {
             0.0
         };
         let shear = (joint.impulses[1] as f64).hypot(joint.impulses[2] as f64) * per_substep;
-        let breaking = cx.force_scale * bond.strength * bond.area;
+        let breaking = cx.force_scale * bond.strength * area;
         if tension > breaking {
             return Err(BondBreak::Tension);
         }
         if shear > breaking {
             return Err(BondBreak::Shear);
         }
-        let (mut omega, mut area) = (bond.omega, bond.area);
-        let pair_omega = 0.5 * (g.omega[a] + g.omega[b]);
-        if pair_omega > omega && touching(g, a, b) {
-            omega = pair_omega;
-            area = omega * reduced_area(g.r0[a], g.r0[b]);
-        }
-        Ok((tension, shear, omega, area))
+        Ok(Reading::Set {
+            tension,
+            shear,
+            omega,
+            area,
+        })
     }
 
-    /// Applies what [`BondNetwork::read`] found: the breaks remove their joints, the new bonds
-    /// get theirs, the standing ones their readings.
+    /// Applies what [`BondNetwork::read`] found: the breaks remove their joints, the bonds
+    /// whose contact opened get theirs, the new bonds stand pending.
     pub(crate) fn commit(
         &mut self,
         step: &BondStep,
         cx: &BondContext<'_>,
-        params_softness: SpringCoefficients<Real>,
+        softness: SpringCoefficients<Real>,
         joints: &mut ImpulseJointSet,
     ) {
         let mut counts = BondCounts::default();
         let mut readings = step.readings.iter();
+        let (broken, breaks_of) = (&mut self.broken, &mut self.breaks_of);
         self.bonds.retain_mut(|bond| {
             let reading = readings.next().copied().unwrap_or(Err(BondBreak::Removed));
-            match reading {
-                Ok((tension, shear, omega, area)) => {
-                    bond.tension = tension;
-                    bond.shear = shear;
-                    bond.omega = omega;
-                    bond.area = area;
-                    true
+            let cause = match reading {
+                Ok(Reading::Set {
+                    tension,
+                    shear,
+                    omega,
+                    area,
+                }) => {
+                    (bond.tension, bond.shear, bond.omega, bond.area) = (tension, shear, omega, area);
+                    return true;
                 }
-                Err(cause) => {
-                    match cause {
-                        BondBreak::Tension => counts.broken_tension += 1,
-                        BondBreak::Shear => counts.broken_shear += 1,
-                        BondBreak::Range => counts.broken_range += 1,
-                        BondBreak::Removed => counts.removed += 1,
+                Ok(Reading::Pending { omega, area, open }) => {
+                    (bond.omega, bond.area) = (omega, area);
+                    if !open {
+                        return true;
                     }
-                    joints.remove(bond.joint, true);
-                    let key = pair_key(bond.colliders[0], bond.colliders[1]);
-                    self.broken.insert(key, bond.omega);
-                    for h in bond.colliders {
-                        *self.breaks_of.entry(key_of(h)).or_insert(0) += 1;
+                    match set_bond(bond.colliders, cx, softness, joints) {
+                        Some(set) => {
+                            bond.set = Some(set);
+                            counts.set += 1;
+                            return true;
+                        }
+                        None => BondBreak::Removed,
                     }
-                    false
                 }
+                Err(cause) => cause,
+            };
+            match cause {
+                BondBreak::Tension => counts.broken_tension += 1,
+                BondBreak::Shear => counts.broken_shear += 1,
+                BondBreak::Range => counts.broken_range += 1,
+                BondBreak::Removed => counts.removed += 1,
             }
+            if let Some(set) = &bond.set {
+                joints.remove(set.joint, true);
+            }
+            broken.insert(pair_key(bond.colliders[0], bond.colliders[1]), bond.omega);
+            for h in bond.colliders {
+                *breaks_of.entry(key_of(h)).or_insert(0) += 1;
+            }
+            false
         });
         for new in &step.forms {
-            if let Some(bond) = form(new, cx, params_softness, joints) {
-                self.bonds.push(bond);
-                counts.formed += 1;
-            }
+            let g = &cx.granules;
+            self.bonds.push(Bond {
+                colliders: [g.handles[new.granules[0]], g.handles[new.granules[1]]],
+                set: None,
+                area: new.area,
+                omega: new.omega,
+                strength: new.strength,
+                tension: 0.0,
+                shear: 0.0,
+            });
+            counts.formed += 1;
         }
         self.bonded.clear();
-        for (i, b) in self.bonds.iter().enumerate() {
-            self.bonded
-                .insert(pair_key(b.colliders[0], b.colliders[1]), i);
-        }
+        self.bonded.extend(
+            self.bonds
+                .iter()
+                .map(|b| pair_key(b.colliders[0], b.colliders[1])),
+        );
         counts.standing = self.bonds.len();
         self.counts = counts;
     }
 
-    /// Moves the anchors of the bonds whose granules were resized onto the new surfaces.
+    /// Moves the anchors of the set bonds whose granules were resized onto the new surfaces.
     pub(crate) fn follow_radii(
         &mut self,
         index: &HandleIndex,
@@ -452,22 +520,37 @@ impl BondNetwork {
         joints: &mut ImpulseJointSet,
     ) {
         for bond in &mut self.bonds {
+            let Some(set) = &mut bond.set else {
+                continue;
+            };
             let (Some(a), Some(b)) = (index.get(bond.colliders[0]), index.get(bond.colliders[1]))
             else {
                 continue;
             };
             let now = [radius[a], radius[b]];
-            if now == bond.anchor_radius {
+            if now == set.anchor_radius {
                 continue;
             }
-            let Some(joint) = joints.get_mut(bond.joint, false) else {
+            let Some(joint) = joints.get_mut(set.joint, false) else {
                 continue;
             };
-            bond.anchor_radius = now;
-            let (f1, f2) = frames(bond);
+            set.anchor_radius = now;
+            let (f1, f2) = set.frames();
             joint.data.set_local_frame1(f1);
             joint.data.set_local_frame2(f2);
         }
+    }
+}
+
+impl SetBond {
+    /// The joint frames: each at its granule's surface (plus half the gap it was set at) on
+    /// the bond's axis, X along it.
+    fn frames(&self) -> (Pose, Pose) {
+        let reach = |s: usize| (self.anchor_radius[s] + self.half_gap) as Real;
+        (
+            Pose::from_parts(self.centre[0] + self.axis[0] * reach(0), self.rotation[0]),
+            Pose::from_parts(self.centre[1] - self.axis[1] * reach(1), self.rotation[1]),
+        )
     }
 }
 
@@ -485,28 +568,18 @@ fn reduced_area(ra: f64, rb: f64) -> f64 {
     std::f64::consts::PI * r * r
 }
 
-/// The joint frames of a bond: each at its granule's surface on the bond's axis, X along it.
-fn frames(bond: &Bond) -> (Pose, Pose) {
-    let anchor1 = bond.centre[0] + bond.axis[0] * bond.anchor_radius[0] as Real;
-    let anchor2 = bond.centre[1] - bond.axis[1] * bond.anchor_radius[1] as Real;
-    (
-        Pose::from_parts(anchor1, bond.rotation[0]),
-        Pose::from_parts(anchor2, bond.rotation[1]),
-    )
-}
-
-/// A new bond's joint, inserted into `joints`; `None` when the pair cannot take one (a
-/// granule without a body, both on one body, coincident centres).
-fn form(
-    new: &NewBond,
+/// The joint of a bond whose contact has opened, inserted into `joints`, its anchors at the
+/// pair's surfaces as they stand; `None` when the pair cannot take one (a granule without a
+/// body, both on one body, coincident centres).
+fn set_bond(
+    colliders: [ColliderHandle; 2],
     cx: &BondContext<'_>,
     softness: SpringCoefficients<Real>,
     joints: &mut ImpulseJointSet,
-) -> Option<Bond> {
+) -> Option<SetBond> {
     let g = &cx.granules;
-    let [a, b] = new.granules;
-    let (ha, hb) = (g.handles[a], g.handles[b]);
-    let (ca, cb) = (cx.colliders.get(ha)?, cx.colliders.get(hb)?);
+    let (a, b) = (g.index.get(colliders[0])?, g.index.get(colliders[1])?);
+    let (ca, cb) = (cx.colliders.get(colliders[0])?, cx.colliders.get(colliders[1])?);
     let (ba, bb) = (ca.parent()?, cb.parent()?);
     if ba == bb {
         return None;
@@ -523,37 +596,28 @@ fn form(
     // the locked rotation starts without error.
     let rot1 = Rotation::from_rotation_arc(Vector::X, pa.rotation.inverse() * n);
     let rot2 = (pb.rotation.inverse() * pa.rotation * rot1).normalize();
-    let bond = Bond {
-        colliders: [ha, hb],
+    let (ra, rb) = (g.radius[a], g.radius[b]);
+    let set = SetBond {
         bodies: [ba, bb],
         joint: ImpulseJointHandle::invalid(),
         axis: [rot1 * Vector::X, rot2 * Vector::X],
         rotation: [rot1, rot2],
-        centre: [
-            pa.inverse_transform_point(wa),
-            pb.inverse_transform_point(wb),
-        ],
-        anchor_radius: [g.radius[a], g.radius[b]],
-        area: new.area,
-        omega: new.omega,
-        strength: new.strength,
-        tension: 0.0,
-        shear: 0.0,
+        centre: [pa.inverse_transform_point(wa), pb.inverse_transform_point(wb)],
+        anchor_radius: [ra, rb],
+        half_gap: (0.5 * (len as f64 - ra - rb)).max(0.0),
     };
-    let (f1, f2) = frames(&bond);
-    let mut joint =
-        GenericJoint::new(JointAxesMask::LIN_Y | JointAxesMask::LIN_Z | JointAxesMask::ANG_AXES);
-    joint.set_local_frame1(f1).set_local_frame2(f2);
-    joint.set_limits(
-        JointAxis::LinX,
-        [-((g.radius[a] + g.radius[b]) as Real), 0.0],
+    let (f1, f2) = set.frames();
+    let mut joint = GenericJoint::new(
+        JointAxesMask::LIN_Y | JointAxesMask::LIN_Z | JointAxesMask::ANG_AXES,
     );
+    joint.set_local_frame1(f1).set_local_frame2(f2);
+    joint.set_limits(JointAxis::LinX, [-((ra + rb) as Real), 0.0]);
     joint.softness = softness;
     joint.user_data = BOND_JOINT_TAG;
     let handle = joints.insert(ba, bb, joint, true);
-    Some(Bond {
+    Some(SetBond {
         joint: handle,
-        ..bond
+        ..set
     })
 }
 

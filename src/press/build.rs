@@ -60,6 +60,8 @@ pub struct Press {
     pub(super) max_overlap: f64,
     pub(super) granule_count: usize,
     pub(super) material: MaterialId,
+    /// The diametral test's record.
+    pub(super) diametral_rows: Vec<super::DiametralRow>,
 }
 
 /// The die wall touches granules, never the punches: a dynamic (force-loaded) punch would
@@ -338,6 +340,7 @@ impl Press {
             max_overlap: 0.0,
             granule_count,
             material,
+            diametral_rows: Vec::new(),
         })
     }
 
@@ -349,6 +352,11 @@ impl Press {
     /// The rows recorded so far.
     pub fn rows(&self) -> &[PressRow] {
         &self.rows
+    }
+
+    /// The diametral test's record, one row a step (empty without the test).
+    pub fn diametral_rows(&self) -> &[super::DiametralRow] {
+        &self.diametral_rows
     }
 
     /// The force scale in use.

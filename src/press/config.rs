@@ -333,6 +333,15 @@ pub struct PhasesConfig {
     /// reads as ejection force; over a ramp the wall resists the tablet's acceleration only,
     /// a load that halves when the ramp doubles. Defaults to 60.
     pub ejection_accel_steps: usize,
+    /// Steps the ejected tablet rests on the lower punch before its out-of-die size is
+    /// read, in [0, 1,000,000] (run only when the material bonds). Defaults to 400.
+    pub rest_steps: usize,
+    /// The diametral compression test of the rested tablet (run only when the material
+    /// bonds). Defaults to true.
+    pub diametral: bool,
+    /// Each diametral platen's speed, mm/s: at most a tenth of the smallest granule radius
+    /// per step. Defaults to 10 (a diametral strain rate of 2 /s on a 10 mm tablet).
+    pub diametral_speed_mm_per_s: f64,
 }
 
 impl Default for PhasesConfig {
@@ -346,6 +355,9 @@ impl Default for PhasesConfig {
             ejection: true,
             ejection_speed_mm_per_s: 100.0,
             ejection_accel_steps: 60,
+            rest_steps: 400,
+            diametral: true,
+            diametral_speed_mm_per_s: 10.0,
         }
     }
 }

@@ -30,6 +30,8 @@
 //! | dwell | upper punch held | `dwell_steps` |
 //! | unloading | upper punch retracts | it has left the compact |
 //! | ejection | lower punch starts from rest over `ejection_accel_steps` and pushes the tablet up and out, at `ejection_dt_s` when set, the granules damped by `ejection_damping_per_s` | the tablet's bottom is above the die |
+//! | rest (bonded materials) | the tablet rests on the lower punch at the die top, granules damped by `granule_damping_per_s`; its size, out-of-die recovery and intact fraction are read | `rest_steps` |
+//! | diametral (bonded materials, `diametral`) | two flat platens close on the tablet across its diameter at `diametral_speed_mm_per_s` each ([`TabletOutcome`]) | the force falls below half its peak, or the platens have closed [`DIAMETRAL_MAX_STRAIN`] of the diameter |
 //!
 //! # Units and scaling
 //!
@@ -72,12 +74,14 @@
 //! | `build.rs` | the die, the punches, the placement of the fill, [`Press::new`] |
 //! | `phases.rs` | [`Press::run`], one function per phase |
 //! | `record.rs` | [`Phase`], [`PressRow`], [`PressOutcome`], the measurements |
+//! | `tablet.rs` | the ejected tablet: rest, out-of-die size, the diametral test, [`TabletOutcome`] |
 
 mod build;
 mod config;
 mod phases;
 mod record;
 mod scaling;
+mod tablet;
 mod validate;
 
 pub use build::Press;
@@ -87,3 +91,4 @@ pub use config::{
 };
 pub use phases::TARGET_PRESSURE_AIM;
 pub use record::{Phase, PressOutcome, PressRow};
+pub use tablet::{DIAMETRAL_MAX_STRAIN, DiametralRow, TabletOutcome};

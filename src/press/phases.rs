@@ -67,13 +67,35 @@ impl Press {
         } else {
             None
         };
-        Ok(self.outcome(
+        let tablet = if self.config.phases.ejection && self.config.material.bonds() {
+            Some(self.tablet(loaded_robust, progress)?)
+        } else {
+            None
+        };
+        let mut outcome = self.outcome(
             fill_density,
             end_of_load,
             loaded_robust,
             unloaded,
             ejection_force,
-        ))
+        );
+        if let Some(t) = tablet {
+            outcome.intact_mass_fraction = Some(t.intact_mass_fraction);
+            outcome.out_of_die_recovery_percent = Some(t.out_of_die_recovery_percent);
+            outcome.tensile_strength_mpa = t.tensile_strength_mpa;
+            let residual = self
+                .rows
+                .iter()
+                .rev()
+                .find(|r| r.phase == Phase::Unloading && r.converged)
+                .map(|r| r.radial_wall_pressure_mpa);
+            outcome.capping_index = match (residual, t.tensile_strength_mpa) {
+                (Some(p), Some(s)) if s > 0.0 => Some(p / s),
+                _ => None,
+            };
+            outcome.tablet = Some(t);
+        }
+        Ok(outcome)
     }
 
     /// Fill and settle: real gravity, the law frozen, until the rms granule speed is below 1%
@@ -417,6 +439,11 @@ impl Press {
             steps: self.step,
             force_scale: self.scale,
             compression_budget_spent: self.compression_budget_spent,
+            intact_mass_fraction: None,
+            tensile_strength_mpa: None,
+            out_of_die_recovery_percent: None,
+            capping_index: None,
+            tablet: None,
         }
     }
 

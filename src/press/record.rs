@@ -21,6 +21,10 @@ pub enum Phase {
     Unloading,
     /// Ejection.
     Ejection,
+    /// The ejected tablet at rest on the lower punch (a bonded material only).
+    Rest,
+    /// The diametral compression test (a bonded material only).
+    Diametral,
 }
 
 /// One row of `compaction.csv`. Forces are physical (N), pressures MPa, lengths mm.
@@ -137,6 +141,20 @@ pub struct PressOutcome {
     /// `target_pressure_mpa` and `target_relative_density`, on a point held where the punch
     /// stood.
     pub compression_budget_spent: bool,
+    /// Largest bonded cluster's share of the granules' mass once the ejected tablet has
+    /// rested (`None` unless the material bonds): 1 is a tablet in one piece.
+    pub intact_mass_fraction: Option<f64>,
+    /// Diametral tensile strength `2 F / (pi d t)` of the ejected tablet, MPa (`None`
+    /// unless the material bonds and `phases.diametral` is on).
+    pub tensile_strength_mpa: Option<f64>,
+    /// Axial out-of-die recovery, % of the robust height at the end of the load (`None`
+    /// unless the material bonds).
+    pub out_of_die_recovery_percent: Option<f64>,
+    /// The residual radial die-wall pressure over the tensile strength (`None` without
+    /// both): above 1 the tablet is at risk of capping.
+    pub capping_index: Option<f64>,
+    /// Everything the tablet phases measured (`None` unless the material bonds).
+    pub tablet: Option<super::TabletOutcome>,
 }
 
 impl Press {
@@ -191,7 +209,9 @@ impl Press {
         let upper_force = up[1] / s;
         let lower_force = -low[1] / s;
         let height = match phase {
-            Phase::Unloading | Phase::Ejection if upper_force <= 0.0 => {
+            Phase::Unloading | Phase::Ejection | Phase::Rest | Phase::Diametral
+                if upper_force <= 0.0 =>
+            {
                 self.bed_top() - self.lower_y
             }
             _ => self.upper_y - self.lower_y,

@@ -211,6 +211,16 @@ impl PressConfig {
             "phases.ejection_accel_steps",
             p.ejection_accel_steps,
             0..=MAX_EJECTION_ACCEL_STEPS,
+        )?;
+        count_in_range("phases.rest_steps", p.rest_steps, 0..=1_000_000)?;
+        // A platen step of more than a tenth of the smallest radius drives into the tablet.
+        let r_min = self.radii_m().into_iter().fold(f64::INFINITY, f64::min);
+        let limit = 0.1 * r_min / self.numerics.dt_s * 1e3;
+        in_range(
+            "phases.diametral_speed_mm_per_s",
+            p.diametral_speed_mm_per_s,
+            (Excluded(0.0), Included(limit)),
+            &format!(" mm/s (a tenth of the smallest radius, {:.4} mm, a step)", 1e3 * r_min),
         )
     }
 
