@@ -15,6 +15,13 @@
 //! | `resize_compacting/<tol>` | `world.step()` | 10k granules, compacting, `resize_tolerance = tol` |
 //! | `resize_at_rest/<tol>` | `world.step()` | the same bed, punch stopped, elastic dilation on |
 //!
+//! The `bonds` part (no criterion ids; medians printed) builds the 10k bed twice, its material
+//! unbonded and bonded (`bond_strength_pa` 60 MPa), presses both as above, then retracts the
+//! punch by 0.05 radius over 50 steps: the bonded bed's pending bonds set as its contacts
+//! open. It prints Rapier's step and the update, bonded against unbonded, while compacting
+//! (bonds pending: the plugin's read of them) and once unloaded (bonds set: Rapier solves
+//! their joints), and the bonds' share of the bonded step plus update.
+//!
 //! The serial and the rayon plugin are two `PowderPipeline`s registered on the same colliders
 //! of one world, both updated after every step (the timed one first): a granule's update does
 //! not depend on the thread count, so both follow the same press and one (slow to build) scene
@@ -23,7 +30,7 @@
 //! the mean number of resized colliders per step it saw (`resized/step`).
 //!
 //! `cargo bench --bench plugin`. `PLUGIN_BENCH_SIZES=10000` (comma-separated, among 1000,
-//! 10000, 50000) and `PLUGIN_BENCH_PARTS=scaling` or `resize` select a subset;
+//! 10000, 50000) and `PLUGIN_BENCH_PARTS=scaling`, `resize` or `bonds` select a subset;
 //! `PLUGIN_BENCH_LENGTH_UNIT=1` overrides the world's `length_unit` (an experiment knob, not
 //! the benchmarked configuration). Without `--bench` (`cargo test --benches`) one small
 //! scene of each part runs briefly.
@@ -114,6 +121,62 @@ fn coupling(parallel_threshold: usize, resize_tolerance: f64) -> CouplingConfig 
         parallel_threshold,
         resize_tolerance,
         ..CouplingConfig::default()
+    }
+}
+
+/// Bonds' cost at 10k granules: the bed unbonded and bonded, compacting and unloaded (see the
+/// module docs).
+fn bonds(_c: &mut Criterion) {
+    if !part_selected("bonds") {
+        return;
+    }
+    let size = effective(RESIZE);
+    let n = size.n;
+    let material = |bond: Option<f64>| Material {
+        dilatability: Some(0.05),
+        bond_strength_pa: bond,
+        ..Material::default()
+    };
+    let steps = if bench_mode() { 40 } else { 5 };
+    let mut rows = Vec::new();
+    for bond in [None, Some(6e7)] {
+        let t0 = Instant::now();
+        let mut press = Press::new(
+            size,
+            material(bond),
+            settings(true),
+            &[coupling(CouplingConfig::default().parallel_threshold, 1e-5)],
+            2.0 * R,
+        );
+        let label = if bond.is_some() { "bonded" } else { "unbonded" };
+        compact(&mut press, &format!("bonds {n} {label}"), size.layers, size.press_steps);
+        let compacting = press.summary(0, steps);
+        let pending = press.powders[0].last_report().bonds.standing;
+        // Retract the punch 0.05 radius over 50 steps, then hold it: the contacts open.
+        press.speed = -0.001 * R;
+        press.advance(50);
+        press.speed = 0.0;
+        press.advance(20);
+        let unloaded = press.summary(0, steps);
+        let set = press.world.impulse_joints.len();
+        eprintln!(
+            "[bonds {n} {label}] built and pressed in {:.1} s; {pending} bonds pending while              compacting, {set} joints once unloaded",
+            t0.elapsed().as_secs_f64()
+        );
+        rows.push((compacting, unloaded));
+    }
+    let ms = |t: f64| 1e3 * t;
+    let [(c0, u0), (c1, u1)] = [rows[0], rows[1]];
+    for (what, a, b) in [("compacting", c0, c1), ("unloaded", u0, u1)] {
+        let extra = (b.step + b.update) - (a.step + a.update);
+        eprintln!(
+            "granules {n}, {what}: rapier step {:.2} ms bonded against {:.2} ms, plugin {:.2}              against {:.2} ms; the bonds' share of the bonded step and update {:.1}% ({steps}              steps each, medians)",
+            ms(b.step),
+            ms(a.step),
+            ms(b.update),
+            ms(a.update),
+            100.0 * extra / (b.step + b.update)
+        );
     }
 }
 
@@ -384,6 +447,6 @@ fn resize(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = common::criterion();
-    targets = scaling, resize
+    targets = scaling, resize, bonds
 }
 criterion_main!(benches);

@@ -353,3 +353,50 @@ fn a_bond_strength_out_of_range_names_its_field() {
     .unwrap();
     assert_eq!(m.bond_strength_pa, Some(2e6));
 }
+
+/// Why a bond is a joint: an explicit pair spring of the contacts' stiffness, added as a
+/// force before each step, is unstable at a step where Rapier's soft joint of that frequency
+/// holds the same pair (`2 pi f dt` = 10, as in the press: an explicit spring is stable only
+/// below 2).
+#[test]
+fn an_explicit_pair_spring_of_contact_stiffness_diverges_where_the_joint_holds() {
+    let f_hz: Real = 500.0;
+    let dt = 10.0 / (2.0 * std::f32::consts::PI as Real * f_hz);
+    // Two free balls 3 radii apart (no contact), one nudged by 1% of a radius.
+    let run = |joint: bool| -> f64 {
+        let mut w = common::world(dt, f_hz, 0.0);
+        let (a, _) = common::ball(&mut w, R, [0.0, 0.0, 0.0]);
+        let (b, _) = common::ball(&mut w, R, [0.0, 3.0 * R + 0.01 * R, 0.0]);
+        let m = w.bodies[a].mass() as f64;
+        let k = 0.5 * m * (2.0 * std::f64::consts::PI * f_hz as f64).powi(2);
+        if joint {
+            let mut j = GenericJoint::new(JointAxesMask::LIN_AXES);
+            j.set_local_anchor1(Vector::new(0.0, 1.5 * R, 0.0));
+            j.set_local_anchor2(Vector::new(0.0, -1.5 * R, 0.0));
+            j.softness = w.integration_parameters.contact_softness;
+            w.impulse_joints.insert(a, b, j, true);
+        }
+        let mut worst: f64 = 0.0;
+        for _ in 0..100 {
+            if !joint {
+                let stretch = (w.bodies[b].translation().y - w.bodies[a].translation().y) as f64
+                    - 3.0 * R as f64;
+                let force = Vector::new(0.0, (k * stretch) as Real, 0.0);
+                w.bodies[a].reset_forces(true);
+                w.bodies[a].add_force(force, true);
+                w.bodies[b].reset_forces(true);
+                w.bodies[b].add_force(-force, true);
+            }
+            w.step();
+            let stretch = (w.bodies[b].translation().y - w.bodies[a].translation().y) as f64
+                - 3.0 * R as f64;
+            worst = worst.max(stretch.abs() / (0.01 * R as f64));
+        }
+        worst
+    };
+    let (explicit, joint) = (run(false), run(true));
+    // The explicit spring throws the pair back and forth by more than a radius a step (448
+    // times the nudge, measured); the joint damps the nudge.
+    assert!(explicit > 100.0, "the explicit spring's largest stretch: {explicit}x the nudge");
+    assert!(joint <= 1.0 + 1e-3, "the joint's largest stretch: {joint}x the nudge");
+}

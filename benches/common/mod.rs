@@ -90,7 +90,7 @@ pub struct Press {
     pub alpha_min: f64,
     /// Punch height, m.
     pub y: Real,
-    /// Punch travel per step, m (0: held).
+    /// Punch travel per step, m, downward (0: held; negative: retracting).
     pub speed: Real,
     /// Steps taken so far.
     pub steps: usize,
@@ -183,7 +183,7 @@ impl Press {
     /// One step of the press (Rapier's, then every pipeline's update); returns the time of
     /// the `timed` part.
     pub fn step(&mut self, timed: Option<Timed>) -> Duration {
-        if self.speed > 0.0 {
+        if self.speed != 0.0 {
             self.y -= self.speed;
             self.world.bodies[self.bed.punch_body]
                 .set_next_kinematic_translation(Vector::new(0.0, self.y, 0.0));

@@ -1,4 +1,5 @@
-//! Compaction-curve fits used by tablet engineers: Heckel and Kawakita.
+//! Compaction-curve fits used by tablet engineers: Heckel, Kawakita, and the
+//! Ryshkewitch-Duckworth compactibility law.
 //!
 //! A compaction curve is a list of `(P, D)` pairs: the compaction pressure `P` in MPa and the
 //! relative density `D` (solid fraction, `0 < D < 1`) reached at that pressure.
@@ -40,6 +41,17 @@
 //! `C = 1 - D0 / D`, where `D0` is the relative density at `P = 0` (the die fill). `a` is the
 //! limiting strain (the initial porosity available to compaction) and `1 / b` the pressure at
 //! which half of it is reached.
+//!
+//! # Ryshkewitch-Duckworth
+//!
+//! Tensile strength falls exponentially with porosity:
+//!
+//! ```text
+//! sigma_t = sigma_0 exp(-k_b (1 - D)),   linearised:  ln sigma_t = ln sigma_0 - k_b (1 - D),
+//! ```
+//!
+//! `sigma_0` the strength at zero porosity, `k_b` the bonding capacity. [`ryshkewitch_fit`]
+//! fits `ln sigma_t` against `1 - D` by least squares; `R²` is that of the linearised fit.
 //!
 //! Every fit returns `None` instead of a meaningless number: too few points, non-finite data,
 //! or fitted parameters outside their physical sign (`K <= 0`, `a <= 0`, `b <= 0`).
@@ -312,5 +324,49 @@ fn heckel_of(selected: &[(f64, f64)]) -> Option<HeckelFit> {
         r_squared: line.r_squared,
         pressure_range_mpa: (p_lo, p_hi),
         points: line.points,
+    })
+}
+
+/// A Ryshkewitch-Duckworth fit `sigma_t = sigma_0 exp(-k_b (1 - D))` of tensile strength
+/// against relative density.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct RyshkewitchFit {
+    /// The tensile strength at zero porosity `sigma_0`, MPa.
+    pub sigma_0_mpa: f64,
+    /// The bonding capacity `k_b` (dimensionless).
+    pub k_b: f64,
+    /// `R²` of the linear fit of `ln sigma_t` against `1 - D`.
+    pub r_squared: f64,
+    /// How many points were fitted.
+    pub points: usize,
+}
+
+impl RyshkewitchFit {
+    /// The fitted tensile strength at relative density `d`, MPa.
+    pub fn strength_at(&self, d: f64) -> f64 {
+        self.sigma_0_mpa * (-self.k_b * (1.0 - d)).exp()
+    }
+}
+
+/// Fits `sigma_t = sigma_0 exp(-k_b (1 - D))` to `(relative density, tensile strength MPa)`
+/// pairs with `0 < D < 1` and `sigma_t > 0`. Returns `None` when a number is not finite,
+/// fewer than two distinct densities are left, or the strength does not fall with porosity
+/// (`k_b <= 0`).
+pub fn ryshkewitch_fit(points: &[(f64, f64)]) -> Option<RyshkewitchFit> {
+    if !curve_is_finite(points) {
+        return None;
+    }
+    let linear: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|&&(d, s)| d > 0.0 && d < 1.0 && s > 0.0)
+        .map(|&(d, s)| (1.0 - d, s.ln()))
+        .collect();
+    let fit = linear_fit(&linear)?;
+    let k_b = -fit.slope;
+    (k_b > 0.0).then_some(RyshkewitchFit {
+        sigma_0_mpa: fit.intercept.exp(),
+        k_b,
+        r_squared: fit.r_squared,
+        points: fit.points,
     })
 }

@@ -340,8 +340,13 @@ pub struct PhasesConfig {
     /// bonds). Defaults to true.
     pub diametral: bool,
     /// Each diametral platen's speed, mm/s: at most a tenth of the smallest granule radius
-    /// per step. Defaults to 10 (a diametral strain rate of 2 /s on a 10 mm tablet).
+    /// per step. Defaults to 1 (a diametral strain rate of 0.2 /s on a 10 mm tablet: halving
+    /// it moves the strength by 0.5%, and 2 or 3 mm/s read 16-18% high, docs/tablet.md).
     pub diametral_speed_mm_per_s: f64,
+    /// The diametral test ends, the tablet broken, once its load has fallen this fraction
+    /// below its peak, in (0, 1): 0.2 ends on the first crack's drop; a lab's 0.5 is rarely
+    /// reached by a tablet a few granules thick (`press::TabletOutcome`). Defaults to 0.2.
+    pub diametral_break_drop: f64,
 }
 
 impl Default for PhasesConfig {
@@ -357,7 +362,8 @@ impl Default for PhasesConfig {
             ejection_accel_steps: 60,
             rest_steps: 400,
             diametral: true,
-            diametral_speed_mm_per_s: 10.0,
+            diametral_speed_mm_per_s: 1.0,
+            diametral_break_drop: 0.2,
         }
     }
 }

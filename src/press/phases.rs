@@ -56,6 +56,7 @@ impl Press {
         }
         let end_of_load = self.measure(Phase::Dwell, true);
         let loaded_robust = self.robust_height();
+        let loaded_thickness = self.tablet_thickness().0;
         self.rows.push(end_of_load);
         let unloaded = if self.config.phases.unloading {
             Some(self.unload(progress)?)
@@ -68,7 +69,7 @@ impl Press {
             None
         };
         let tablet = if self.config.phases.ejection && self.config.material.bonds() {
-            Some(self.tablet(loaded_robust, progress)?)
+            Some(self.tablet(loaded_thickness, progress)?)
         } else {
             None
         };

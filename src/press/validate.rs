@@ -217,6 +217,12 @@ impl PressConfig {
         let r_min = self.radii_m().into_iter().fold(f64::INFINITY, f64::min);
         let limit = 0.1 * r_min / self.numerics.dt_s * 1e3;
         in_range(
+            "phases.diametral_break_drop",
+            p.diametral_break_drop,
+            (Excluded(0.0), Excluded(1.0)),
+            "",
+        )?;
+        in_range(
             "phases.diametral_speed_mm_per_s",
             p.diametral_speed_mm_per_s,
             (Excluded(0.0), Included(limit)),
