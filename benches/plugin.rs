@@ -149,7 +149,12 @@ fn bonds(_c: &mut Criterion) {
             2.0 * R,
         );
         let label = if bond.is_some() { "bonded" } else { "unbonded" };
-        compact(&mut press, &format!("bonds {n} {label}"), size.layers, size.press_steps);
+        compact(
+            &mut press,
+            &format!("bonds {n} {label}"),
+            size.layers,
+            size.press_steps,
+        );
         let compacting = press.summary(0, steps);
         let pending = press.powders[0].last_report().bonds.standing;
         // Retract the punch 0.05 radius over 50 steps, then hold it: the contacts open.

@@ -109,8 +109,11 @@ fn run(args: &Args) -> Result<(), String> {
     if args.granules.is_empty() {
         return Err("--granules: give at least one count".into());
     }
-    let base = PressConfig::from_ron_file(&args.config)
+    let mut base = PressConfig::from_ron_file(&args.config)
         .map_err(|e| format!("--config {}: {e}", args.config.display()))?;
+    // The compaction curve is the study's subject: bonds off (pending while the bed is
+    // pressed, they leave it within 0.5% in D, docs/tablet.md), and no tablet phases.
+    base.material.bond_strength_pa = None;
     let mut scenes = Vec::new();
     for &n in &args.granules {
         for k in 0..args.fills as u64 {

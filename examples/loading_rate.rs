@@ -158,6 +158,8 @@ fn scenes(args: &Args) -> Result<(Vec<(PressConfig, Setting)>, Setting), String>
     }
     let mut base = PressConfig::from_ron_file(&args.config)
         .map_err(|e| format!("--config {}: {e}", args.config.display()))?;
+    // The compaction curve is the study's subject: bonds off (docs/tablet.md).
+    base.material.bond_strength_pa = None;
     if !matches!(base.compression.loading, Loading::StrainRate { .. }) {
         return Err(format!(
             "--config {}: compression.loading must be strain_rate(per_s: ...) to vary the rate",

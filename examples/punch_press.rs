@@ -407,11 +407,28 @@ fn print_summary(s: &Summary, out: &Path) {
                 "  tensile strength             {st:.2} MPa (peak {f:.1} N, d {:.2} mm, t {:.2} mm{})",
                 t.diameter_mm,
                 t.thickness_mm,
-                if t.broke == Some(true) { "" } else { ", did not break" }
+                if t.broke == Some(true) {
+                    ""
+                } else {
+                    ", did not break"
+                }
             );
         }
         if let Some(c) = o.capping_index {
             println!("  capping index                {c:.2}");
+        }
+        if let (Some(l), Some(b)) = (o.bonds_under_load, o.bonds) {
+            println!(
+                "  bonds                        {} formed, {} broken under load; {} standing at the end ({} broken in all: {} tension, {} shear, {} range, {} parted)",
+                l.formed,
+                l.broken(),
+                b.standing,
+                b.broken(),
+                b.broken_tension,
+                b.broken_shear,
+                b.broken_range,
+                b.parted
+            );
         }
     }
     println!(

@@ -4,11 +4,13 @@
 //! ```sh
 //! cargo run --release --example tabletability -- --out out/tabletability
 //! cargo run --release --example tabletability -- --pressures 50,100,200,300 --granules 500 --out out/tab500
+//! cargo run --release --example tabletability -- --pressures 100,150,200 --time-step-factor 0.5 --out out/tab_dt
 //! ```
 //!
 //! Each tablet presses `--config` (its material must bond: `material.bond_strength_pa`, or
-//! `--bond-strength-mpa`) to `compression.target_pressure_mpa` = each of `--pressures`, the
-//! runs sharing rayon's threads. Per tablet: the largest held punch pressure, the in-die
+//! `--bond-strength-mpa`) to `compression.target_pressure_mpa` = each of `--pressures` (its
+//! density target raised to 0.99, so that the stroke ends on the pressure), the runs sharing
+//! rayon's threads. Per tablet: the largest held punch pressure, the in-die
 //! relative density there, the tablet's out-of-die relative density, its diametral tensile
 //! strength `2 F / (pi d t)`, the ejection force, the residual radial die-wall force and the
 //! capping index.
@@ -51,6 +53,10 @@ struct Args {
     /// Each diametral platen's speed, mm/s (replaces the scene's).
     #[arg(long)]
     platen_speed_mm_per_s: Option<f64>,
+    /// Scale the time step by this factor (`PressConfig::scale_time_step`: every phase as long
+    /// in time, the punch as fast), for a convergence check.
+    #[arg(long)]
+    time_step_factor: Option<f64>,
     /// Output folder.
     #[arg(long, default_value = "out/tabletability")]
     out: PathBuf,
@@ -135,6 +141,12 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     if let Some(v) = args.platen_speed_mm_per_s {
         base.phases.diametral_speed_mm_per_s = v;
     }
+    if let Some(f) = args.time_step_factor {
+        if !(f > 0.0 && f <= 1.0) {
+            return Err(format!("--time-step-factor {f}: allowed (0, 1]").into());
+        }
+        base.scale_time_step(f);
+    }
     if !base.material.bonds() {
         return Err(format!(
             "{}: material.bond_strength_pa is not set: a tablet's strength needs bonds (or pass --bond-strength-mpa)",
@@ -154,8 +166,10 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     for &p in &args.pressures {
         let mut c = base.clone();
         c.compression.target_pressure_mpa = p;
-        c.validate()
-            .map_err(|e| format!("--pressures {p}: {e}"))?;
+        // Each tablet ends on its pressure: the scene's density target (0.95 by default)
+        // would stop the stroke short of 250 MPa and more.
+        c.compression.target_relative_density = c.compression.target_relative_density.max(0.99);
+        c.validate().map_err(|e| format!("--pressures {p}: {e}"))?;
         configs.push((c, p));
     }
     let started = Instant::now();
@@ -299,7 +313,9 @@ fn print(s: &Summary, out: &std::path::Path) {
                 println!("    sigma_t at D {d:.2}: {st:.2} MPa");
             }
         }
-        None => println!("  Ryshkewitch-Duckworth: no fit (fewer than two broken tablets, or strength not rising with D)"),
+        None => println!(
+            "  Ryshkewitch-Duckworth: no fit (fewer than two broken tablets, or strength not rising with D)"
+        ),
     }
     println!("  results in {}", out.display());
 }

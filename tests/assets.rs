@@ -350,6 +350,8 @@ fn default_scene_is_mcc_by_exponential_hardening_and_the_base_scene_differs_in_t
     same.settings.use_hardening = default.settings.use_hardening;
     same.material.compressibility = default.material.compressibility;
     same.material.hardening = default.material.hardening;
+    // The base scene's material does not bond (its curve is the one validation.md reads).
+    same.material.bond_strength_pa = default.material.bond_strength_pa;
     same.compression.decel_steps = default.compression.decel_steps;
     same.compression.accel_steps = default.compression.accel_steps;
     same.compression.stop_tolerance = default.compression.stop_tolerance;

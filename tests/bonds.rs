@@ -13,8 +13,8 @@ mod common;
 use approx::assert_relative_eq;
 use rapier_powder::rapier::prelude::*;
 use rapier_powder::{
-    BOND_JOINT_TAG, LawParams, BondCounts, CouplingConfig, Material, PowderError, PowderPipeline, RapierSets,
-    Settings,
+    BOND_JOINT_TAG, BondCounts, CouplingConfig, LawParams, Material, PowderError, PowderPipeline,
+    RapierSets, Settings,
 };
 
 const R: Real = 0.01;
@@ -154,13 +154,16 @@ fn a_pressed_pair_bonds_with_the_area_of_its_compaction() {
     // The largest omega the pair reached while touching: omega now, since nothing dilated.
     let area = omega * std::f64::consts::PI * (R as f64).powi(2);
     assert_relative_eq!(bond.area_m2, area, max_relative = 1e-6);
-    assert_relative_eq!(bond.breaking_force_n, SIGMA_B * bond.area_m2, max_relative = 1e-12);
+    assert_relative_eq!(
+        bond.breaking_force_n,
+        SIGMA_B * bond.area_m2,
+        max_relative = 1e-12
+    );
     // Set once the release opened the contact: its joint stands in the world.
-    let joint = p
-        .w
-        .impulse_joints
-        .get(bond.joint.expect("set"))
-        .expect("the bond's joint");
+    let joint =
+        p.w.impulse_joints
+            .get(bond.joint.expect("set"))
+            .expect("the bond's joint");
     assert_eq!(joint.data.user_data, BOND_JOINT_TAG);
     // One bonded cluster of both granules.
     let (members, share) = p.powder.largest_bonded_cluster();
@@ -270,7 +273,10 @@ fn a_granule_under_tension_dilates_by_the_manuals_tension_branch() {
     let fall = before.alpha_target - after.alpha_target;
     let from = before.pressure.max_lower.min(0.0);
     assert!(lowest < from, "{lowest} {from}");
-    assert!(fall >= 0.05 * 50.0 * (from - lowest) * (1.0 - 1e-9), "{fall} {lowest} {from}");
+    assert!(
+        fall >= 0.05 * 50.0 * (from - lowest) * (1.0 - 1e-9),
+        "{fall} {lowest} {from}"
+    );
     assert!(fall > 1e-4, "{fall}");
     assert_eq!(after.alpha, after.alpha_target, "instant relaxation");
 }
@@ -361,7 +367,7 @@ fn a_bond_strength_out_of_range_names_its_field() {
 #[test]
 fn an_explicit_pair_spring_of_contact_stiffness_diverges_where_the_joint_holds() {
     let f_hz: Real = 500.0;
-    let dt = 10.0 / (2.0 * std::f32::consts::PI as Real * f_hz);
+    let dt = (10.0 / (2.0 * std::f64::consts::PI * f_hz as f64)) as Real;
     // Two free balls 3 radii apart (no contact), one nudged by 1% of a radius.
     let run = |joint: bool| -> f64 {
         let mut w = common::world(dt, f_hz, 0.0);
@@ -388,8 +394,8 @@ fn an_explicit_pair_spring_of_contact_stiffness_diverges_where_the_joint_holds()
                 w.bodies[b].add_force(-force, true);
             }
             w.step();
-            let stretch = (w.bodies[b].translation().y - w.bodies[a].translation().y) as f64
-                - 3.0 * R as f64;
+            let stretch =
+                (w.bodies[b].translation().y - w.bodies[a].translation().y) as f64 - 3.0 * R as f64;
             worst = worst.max(stretch.abs() / (0.01 * R as f64));
         }
         worst
@@ -397,6 +403,12 @@ fn an_explicit_pair_spring_of_contact_stiffness_diverges_where_the_joint_holds()
     let (explicit, joint) = (run(false), run(true));
     // The explicit spring throws the pair back and forth by more than a radius a step (448
     // times the nudge, measured); the joint damps the nudge.
-    assert!(explicit > 100.0, "the explicit spring's largest stretch: {explicit}x the nudge");
-    assert!(joint <= 1.0 + 1e-3, "the joint's largest stretch: {joint}x the nudge");
+    assert!(
+        explicit > 100.0,
+        "the explicit spring's largest stretch: {explicit}x the nudge"
+    );
+    assert!(
+        joint <= 1.0 + 1e-3,
+        "the joint's largest stretch: {joint}x the nudge"
+    );
 }

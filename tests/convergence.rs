@@ -38,6 +38,9 @@ fn seeds() -> Vec<u64> {
 /// stroke ends on its target, and one fill in sixteen passes 250 MPa below D = 0.9).
 fn small(seed: u64) -> PressConfig {
     let mut c = PressConfig::from_ron_file("assets/punch_press.ron").expect("default scene");
+    // Bonds off: the bounds below were measured on the unbonded curve (bonds, pending while
+    // the bed is pressed, leave it within 0.5% in D: docs/tablet.md).
+    c.material.bond_strength_pa = None;
     c.granules.count = 300;
     c.granules.seed = seed;
     c.die.bore_diameter_mm = 5.0;

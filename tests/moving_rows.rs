@@ -17,6 +17,8 @@ const MIN_DENSITY: f64 = 0.55;
 
 fn small() -> PressConfig {
     let mut c = PressConfig::default().with_granule_count(250);
+    // Bonds off: the figures below were measured unbonded.
+    c.material.bond_strength_pa = None;
     c.compression.target_pressure_mpa = 100.0;
     c.phases.dwell = false;
     c.phases.unloading = false;

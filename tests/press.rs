@@ -118,6 +118,8 @@ fn the_default_scene_densifies_balances_and_recovers() {
     // its target is the base scene's test below: on this curve the secant's extrapolation
     // misses by more (52 -> 81 MPa for the 60 MPa target, one fill).
     let mut c = PressConfig::from_ron_file("assets/punch_press.ron").expect("default scene");
+    // Bonds off: the bounds below were measured unbonded.
+    c.material.bond_strength_pa = None;
     let base = small();
     c.granules = base.granules.clone();
     c.die = base.die.clone();

@@ -49,7 +49,10 @@ fn a_bonded_tablet_leaves_the_die_whole_and_its_ejection_force_is_wall_friction(
     assert_eq!(t.broke, Some(true));
     let rows = press.diametral_rows();
     let f = t.diametral_peak_force_n.unwrap();
-    assert!(rows.iter().any(|r| r.force_n >= f), "the peak is a mean of recorded loads");
+    assert!(
+        rows.iter().any(|r| r.force_n >= f),
+        "the peak is a mean of recorded loads"
+    );
     let sigma = 2.0 * f / (std::f64::consts::PI * t.diameter_mm * t.thickness_mm);
     assert_relative_eq!(t.tensile_strength_mpa.unwrap(), sigma, max_relative = 1e-12);
     assert!(sigma > 0.5, "{sigma} MPa");

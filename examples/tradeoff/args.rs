@@ -49,6 +49,8 @@ pub struct Args {
 /// The small scene the study runs on.
 pub fn scene(args: &Args) -> Result<PressConfig, Box<dyn std::error::Error>> {
     let mut c = PressConfig::from_ron_file(&args.config)?;
+    // The compaction curve is the study's subject: bonds off (docs/tablet.md).
+    c.material.bond_strength_pa = None;
     if args.quick {
         c.granules.count = 150;
         c.die.bore_diameter_mm = 3.5;

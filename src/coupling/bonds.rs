@@ -7,7 +7,8 @@
 //! |---|---|---|
 //! | pair compaction | `omega_ij = (omega_i + omega_j) / 2`, `omega = (alpha - alpha_min) / (1 - alpha_min)` | - |
 //! | formation | two ball granules whose materials both bond ([`Material::bond_strength_pa`](crate::Material::bond_strength_pa)) touch (`r_i + r_j > |c_i - c_j|`) with `omega_ij > 0`: the bond is pending, its contact carrying the pair's load | - |
-//! | setting | a pending bond's contact opens (`r_i + r_j <= |c_i - c_j|`, the bed unloading): its joint is made with the pair as it stands, no stretch and no shear | - |
+//! | setting | a pending bond's contact opens (`r_i + r_j <= |c_i - c_j|`, the bed unloading) at least [`BOND_SETTLE_UPDATES`] (100) updates after the pair last compacted: its joint is made with the pair as it stands, no stretch and no shear | - |
+//! | parting | a pending bond's contact opens sooner: the pair slid apart as the bed rearranged, and the bond is lost ([`BondBreak::Parted`]) | - |
 //! | bonded area | `A_ij = omega_ij,max pi r*^2`, `r* = 2 r0_i r0_j / (r0_i + r0_j)`, the largest `omega_ij` the pair reached while touching | m^2 |
 //! | bond strength | `sigma_b = min(sigma_b,i, sigma_b,j)` | Pa |
 //! | bond stretch | anchors at the two surfaces on the bond's axis, `e = x_2 - x_1`; normal part `e_n = e . n` (tension positive), shear part `e_t = e - e_n n` | m |
@@ -21,7 +22,8 @@
 //! A bond carries load only once set: while its pair is pressed the contact carries the load
 //! and its friction the shear, as in an unbonded bed, so the compaction curve is the unbonded
 //! one (a bond locked while the bed still rearranges under the punch would take the
-//! rearrangement as shear and break; measured, the default scene broke 95% of its bonds so).
+//! rearrangement as shear and break; measured, the default scene broke 95% of its bonds so,
+//! and bonds set by contacts that opened mid-stroke held the bed 3.5% less dense at 100 MPa).
 //!
 //! `s` is the force scale (`CouplingConfig::force_scale`): a bond breaks at the physical
 //! force `sigma_b A_ij`, which the simulation carries as `s sigma_b A_ij`, as it carries every
@@ -80,6 +82,15 @@ pub const BOND_JOINT_TAG: u128 = 0x7261_7069_6572_2d70_6f77_6465_722d_626f;
 /// A bond breaks when its anchors separate by more than this fraction of the smaller radius.
 pub const BOND_RANGE: f64 = 0.05;
 
+/// A pending bond is set when its contact opens at least this many updates after the pair
+/// last compacted (its `omega_ij` rose by more than [`BOND_COMPACTING_OMEGA`]); sooner, the pair parted while the bed rearranged, and
+/// the bond is lost.
+pub const BOND_SETTLE_UPDATES: u64 = 100;
+
+/// A pair compacts in an update when its `omega_ij` rises by more than this (a bed pressed
+/// at the default's 20 /s gains about 1e-3 a step; at rest it creeps by far less).
+pub const BOND_COMPACTING_OMEGA: f64 = 1e-4;
+
 /// A broken pair bonds again once its `omega_ij` passes the one at the break by this factor.
 pub const REBOND_FACTOR: f64 = 1.01;
 
@@ -94,6 +105,9 @@ pub enum BondBreak {
     Range,
     /// One of its granules (or their bodies, or the joint) left the world.
     Removed,
+    /// Pending, its contact opened fewer than [`BOND_SETTLE_UPDATES`] updates after the pair
+    /// last compacted: the pair parted while the bed still rearranged.
+    Parted,
 }
 
 /// One bond as the last update left it ([`crate::PowderPipeline::bonds`]).
@@ -117,7 +131,7 @@ pub struct BondInfo {
 }
 
 /// Bonds formed and broken by one update.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct BondCounts {
     /// Bonds standing after the update.
     pub standing: usize,
@@ -133,12 +147,14 @@ pub struct BondCounts {
     pub broken_range: usize,
     /// Bonds removed with a granule, a body or the joint.
     pub removed: usize,
+    /// Pending bonds lost as their pair parted while still compacting.
+    pub parted: usize,
 }
 
 impl BondCounts {
     /// Every bond the update broke or removed.
     pub fn broken(&self) -> usize {
-        self.broken_tension + self.broken_shear + self.broken_range + self.removed
+        self.broken_tension + self.broken_shear + self.broken_range + self.removed + self.parted
     }
 }
 
@@ -150,6 +166,8 @@ struct Bond {
     area: f64,
     /// The largest `omega_ij` reached while touching.
     omega: f64,
+    /// The network's update count when `omega` last rose.
+    rose_at: u64,
     strength: f64,
     tension: f64,
     shear: f64,
@@ -178,7 +196,12 @@ struct SetBond {
 #[derive(Debug, Clone, Copy)]
 enum Reading {
     /// Still pressed, or its contact has just opened (`open`: the bond is set at the commit).
-    Pending { omega: f64, area: f64, open: bool },
+    Pending {
+        omega: f64,
+        area: f64,
+        open: bool,
+        rose: bool,
+    },
     /// Set: its forces (simulated N) and its largest omega and area.
     Set {
         tension: f64,
@@ -215,6 +238,8 @@ pub(crate) struct BondNetwork {
     /// Pair key -> the pair's largest `omega_ij` when its bond broke.
     broken: HashMap<(u64, u64), f64>,
     counts: BondCounts,
+    /// Updates committed so far.
+    updates: u64,
     /// Total breaks per granule collider key (the broken bonds a granule took part in).
     breaks_of: HashMap<u64, u32>,
 }
@@ -366,8 +391,10 @@ impl BondNetwork {
         joints: &ImpulseJointSet,
     ) -> Result<Reading, BondBreak> {
         let g = &cx.granules;
-        let (Some(a), Some(b)) = (g.index.get(bond.colliders[0]), g.index.get(bond.colliders[1]))
-        else {
+        let (Some(a), Some(b)) = (
+            g.index.get(bond.colliders[0]),
+            g.index.get(bond.colliders[1]),
+        ) else {
             return Err(BondBreak::Removed);
         };
         if cx.colliders.get(bond.colliders[0]).is_none()
@@ -378,15 +405,20 @@ impl BondNetwork {
         let touches = touching(g, a, b);
         let (mut omega, mut area) = (bond.omega, bond.area);
         let pair_omega = 0.5 * (g.omega[a] + g.omega[b]);
+        let rose = pair_omega > omega + BOND_COMPACTING_OMEGA && touches;
         if pair_omega > omega && touches {
             omega = pair_omega;
             area = omega * reduced_area(g.r0[a], g.r0[b]);
         }
         let Some(set) = &bond.set else {
+            if !touches && self.updates - bond.rose_at < BOND_SETTLE_UPDATES {
+                return Err(BondBreak::Parted);
+            }
             return Ok(Reading::Pending {
                 omega,
                 area,
                 open: !touches,
+                rose,
             });
         };
         let (Some(rb1), Some(rb2)) = (cx.bodies.get(set.bodies[0]), cx.bodies.get(set.bodies[1]))
@@ -445,7 +477,7 @@ impl BondNetwork {
     ) {
         let mut counts = BondCounts::default();
         let mut readings = step.readings.iter();
-        let (broken, breaks_of) = (&mut self.broken, &mut self.breaks_of);
+        let (broken, breaks_of, now) = (&mut self.broken, &mut self.breaks_of, self.updates);
         self.bonds.retain_mut(|bond| {
             let reading = readings.next().copied().unwrap_or(Err(BondBreak::Removed));
             let cause = match reading {
@@ -455,11 +487,20 @@ impl BondNetwork {
                     omega,
                     area,
                 }) => {
-                    (bond.tension, bond.shear, bond.omega, bond.area) = (tension, shear, omega, area);
+                    (bond.tension, bond.shear, bond.omega, bond.area) =
+                        (tension, shear, omega, area);
                     return true;
                 }
-                Ok(Reading::Pending { omega, area, open }) => {
+                Ok(Reading::Pending {
+                    omega,
+                    area,
+                    open,
+                    rose,
+                }) => {
                     (bond.omega, bond.area) = (omega, area);
+                    if rose {
+                        bond.rose_at = now;
+                    }
                     if !open {
                         return true;
                     }
@@ -479,6 +520,7 @@ impl BondNetwork {
                 BondBreak::Shear => counts.broken_shear += 1,
                 BondBreak::Range => counts.broken_range += 1,
                 BondBreak::Removed => counts.removed += 1,
+                BondBreak::Parted => counts.parted += 1,
             }
             if let Some(set) = &bond.set {
                 joints.remove(set.joint, true);
@@ -496,6 +538,7 @@ impl BondNetwork {
                 set: None,
                 area: new.area,
                 omega: new.omega,
+                rose_at: self.updates,
                 strength: new.strength,
                 tension: 0.0,
                 shear: 0.0,
@@ -510,6 +553,7 @@ impl BondNetwork {
         );
         counts.standing = self.bonds.len();
         self.counts = counts;
+        self.updates += 1;
     }
 
     /// Moves the anchors of the set bonds whose granules were resized onto the new surfaces.
@@ -579,7 +623,10 @@ fn set_bond(
 ) -> Option<SetBond> {
     let g = &cx.granules;
     let (a, b) = (g.index.get(colliders[0])?, g.index.get(colliders[1])?);
-    let (ca, cb) = (cx.colliders.get(colliders[0])?, cx.colliders.get(colliders[1])?);
+    let (ca, cb) = (
+        cx.colliders.get(colliders[0])?,
+        cx.colliders.get(colliders[1])?,
+    );
     let (ba, bb) = (ca.parent()?, cb.parent()?);
     if ba == bb {
         return None;
@@ -602,14 +649,16 @@ fn set_bond(
         joint: ImpulseJointHandle::invalid(),
         axis: [rot1 * Vector::X, rot2 * Vector::X],
         rotation: [rot1, rot2],
-        centre: [pa.inverse_transform_point(wa), pb.inverse_transform_point(wb)],
+        centre: [
+            pa.inverse_transform_point(wa),
+            pb.inverse_transform_point(wb),
+        ],
         anchor_radius: [ra, rb],
         half_gap: (0.5 * (len as f64 - ra - rb)).max(0.0),
     };
     let (f1, f2) = set.frames();
-    let mut joint = GenericJoint::new(
-        JointAxesMask::LIN_Y | JointAxesMask::LIN_Z | JointAxesMask::ANG_AXES,
-    );
+    let mut joint =
+        GenericJoint::new(JointAxesMask::LIN_Y | JointAxesMask::LIN_Z | JointAxesMask::ANG_AXES);
     joint.set_local_frame1(f1).set_local_frame2(f2);
     joint.set_limits(JointAxis::LinX, [-((ra + rb) as Real), 0.0]);
     joint.softness = softness;

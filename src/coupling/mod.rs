@@ -102,7 +102,7 @@ use handle_index::HandleIndex;
 use rescale::ShapeKind;
 
 pub use crate::law::ContactLoad;
-pub use bonds::{BOND_JOINT_TAG, BondBreak, BondCounts, BondInfo};
+pub use bonds::{BOND_JOINT_TAG, BOND_SETTLE_UPDATES, BondBreak, BondCounts, BondInfo};
 pub use config::{CouplingConfig, DEFAULT_PHI_JAM, MaterialId, RadiusMapping};
 pub use contact_forces::{BoundaryForce, LawForce};
 pub use report::{GranuleInfo, OverlapWarning, StepReport, Totals, UpdateTimings};

@@ -62,6 +62,8 @@ pub struct Press {
     pub(super) material: MaterialId,
     /// The diametral test's record.
     pub(super) diametral_rows: Vec<super::DiametralRow>,
+    /// The bonds formed, set and broken so far (`standing`: after the last step).
+    pub(super) bond_tally: crate::BondCounts,
 }
 
 /// The die wall touches granules, never the punches: a dynamic (force-loaded) punch would
@@ -341,6 +343,7 @@ impl Press {
             granule_count,
             material,
             diametral_rows: Vec::new(),
+            bond_tally: crate::BondCounts::default(),
         })
     }
 
@@ -352,6 +355,12 @@ impl Press {
     /// The rows recorded so far.
     pub fn rows(&self) -> &[PressRow] {
         &self.rows
+    }
+
+    /// The bonds formed, set and broken since the start, summed over every step, and the
+    /// bonds standing after the last (all zero unless the material bonds).
+    pub fn bond_tally(&self) -> crate::BondCounts {
+        self.bond_tally
     }
 
     /// The diametral test's record, one row a step (empty without the test).
@@ -404,6 +413,15 @@ impl Press {
         self.world.step();
         let report = self.powder.update_world(&mut self.world)?;
         self.last_overlap = (report.max_overlap, report.mean_overlap);
+        let (b, t) = (report.bonds, &mut self.bond_tally);
+        t.formed += b.formed;
+        t.set += b.set;
+        t.broken_tension += b.broken_tension;
+        t.broken_shear += b.broken_shear;
+        t.broken_range += b.broken_range;
+        t.removed += b.removed;
+        t.parted += b.parted;
+        t.standing = b.standing;
         self.step += 1;
         self.clock_s += self.world.integration_parameters.dt as f64;
         Ok(())

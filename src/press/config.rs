@@ -334,7 +334,7 @@ pub struct PhasesConfig {
     /// a load that halves when the ramp doubles. Defaults to 60.
     pub ejection_accel_steps: usize,
     /// Steps the ejected tablet rests on the lower punch before its out-of-die size is
-    /// read, in [0, 1,000,000] (run only when the material bonds). Defaults to 400.
+    /// read, in [0, 1,000,000] (run only when the material bonds). Defaults to 200.
     pub rest_steps: usize,
     /// The diametral compression test of the rested tablet (run only when the material
     /// bonds). Defaults to true.
@@ -360,7 +360,7 @@ impl Default for PhasesConfig {
             ejection: true,
             ejection_speed_mm_per_s: 100.0,
             ejection_accel_steps: 60,
-            rest_steps: 400,
+            rest_steps: 200,
             diametral: true,
             diametral_speed_mm_per_s: 1.0,
             diametral_break_drop: 0.2,
@@ -425,7 +425,7 @@ impl Default for PressConfig {
                 compression_exponent: Some(2.0),
                 youngs_modulus: 8e9,
                 solid_density: 1560.0,
-                bond_strength_pa: None,
+                bond_strength_pa: Some(6.8e7),
             },
             settings: Settings {
                 alpha_relaxation_time: 0.0,

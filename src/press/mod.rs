@@ -92,6 +92,6 @@ pub use config::{
 pub use phases::TARGET_PRESSURE_AIM;
 pub use record::{Phase, PressOutcome, PressRow};
 pub use tablet::{
-    DIAMETRAL_ACCEL_STEPS, DIAMETRAL_MAX_STRAIN, DIAMETRAL_MEAN_STEPS, DIAMETRAL_SEATING_MPA,
-    DiametralRow, TabletOutcome,
+    DIAMETRAL_ACCEL_S, DIAMETRAL_MAX_STRAIN, DIAMETRAL_MEAN_S, DIAMETRAL_SEATING_MPA, DiametralRow,
+    TabletOutcome,
 };

@@ -57,6 +57,7 @@ impl Press {
         let end_of_load = self.measure(Phase::Dwell, true);
         let loaded_robust = self.robust_height();
         let loaded_thickness = self.tablet_thickness().0;
+        let bonds_under_load = self.bond_tally;
         self.rows.push(end_of_load);
         let unloaded = if self.config.phases.unloading {
             Some(self.unload(progress)?)
@@ -95,6 +96,10 @@ impl Press {
                 _ => None,
             };
             outcome.tablet = Some(t);
+        }
+        if self.config.material.bonds() {
+            outcome.bonds_under_load = Some(bonds_under_load);
+            outcome.bonds = Some(self.bond_tally);
         }
         Ok(outcome)
     }
@@ -445,6 +450,8 @@ impl Press {
             out_of_die_recovery_percent: None,
             capping_index: None,
             tablet: None,
+            bonds_under_load: None,
+            bonds: None,
         }
     }
 

@@ -155,6 +155,11 @@ pub struct PressOutcome {
     pub capping_index: Option<f64>,
     /// Everything the tablet phases measured (`None` unless the material bonds).
     pub tablet: Option<super::TabletOutcome>,
+    /// Bonds formed, set and broken over the fill, compression and dwell, and standing at
+    /// the end of the dwell (`None` unless the material bonds).
+    pub bonds_under_load: Option<crate::BondCounts>,
+    /// The same over the whole run, standing at its end.
+    pub bonds: Option<crate::BondCounts>,
 }
 
 impl Press {

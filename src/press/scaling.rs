@@ -111,6 +111,8 @@ impl PressConfig {
     /// approach's last travel per step (`stop_tolerance`) times `k`, so that it moves as fast.
     /// The fill (at `fill_dt_s`) is left as it is, and so is the ejection when it runs at its
     /// own `ejection_dt_s` (otherwise its start, `phases.ejection_accel_steps`, scales too).
+    /// The tablet's rest (`phases.rest_steps`) scales; the diametral test's start and load
+    /// window are times already.
     /// The trade-off study's time-step variants use it.
     pub fn scale_time_step(&mut self, k: f64) {
         let steps = |n: usize| steps_over(n, k);
@@ -121,6 +123,7 @@ impl PressConfig {
         c.hold_steps = steps(c.hold_steps);
         c.stop_tolerance *= k;
         self.phases.dwell_steps = steps(self.phases.dwell_steps);
+        self.phases.rest_steps = steps(self.phases.rest_steps);
         if self.numerics.ejection_dt_s.is_none() {
             self.phases.ejection_accel_steps = steps(self.phases.ejection_accel_steps);
         }

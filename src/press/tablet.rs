@@ -10,7 +10,7 @@
 //! | out-of-die relative density | the granules' solid volume over `pi d^2 t / 4` |
 //! | out-of-die recovery | `100 (t - t_load) / t_load`, `t_load` the thickness measured so at the end of the load; the diameter's against the bore |
 //! | intact mass fraction | the largest bonded cluster's share of the granules' mass |
-//! | diametral test | two flat platens, normal to `x`, close on the tablet at `diametral_speed_mm_per_s` each (from rest over [`DIAMETRAL_ACCEL_STEPS`]); the load `F` is the mean of their `x` loads over the last [`DIAMETRAL_MEAN_STEPS`] steps |
+//! | diametral test | two flat platens, normal to `x`, close on the tablet at `diametral_speed_mm_per_s` each (from rest over [`DIAMETRAL_ACCEL_S`]); the load `F` is the mean of their `x` loads over the last [`DIAMETRAL_MEAN_S`] |
 //! | tensile strength | `sigma_t = 2 F_max / (pi d t)`, `F_max` the peak load, the test ending once `F` has fallen `diametral_break_drop` (0.2) below it after passing the seating load `DIAMETRAL_SEATING_MPA pi d t / 2`: the first crack's peak |
 //!
 //! A lab test runs until the load falls to half its peak. A tablet a few granules thick,
@@ -31,13 +31,13 @@ use crate::error::PowderError;
 /// broken or not.
 pub const DIAMETRAL_MAX_STRAIN: f64 = 0.1;
 
-/// The diametral platens' speed ramps from rest over this many steps: a platen started at
-/// full speed strikes the tablet's outer granules, whose inertia (magnified by the force
-/// scale) would read as a peak load.
-pub const DIAMETRAL_ACCEL_STEPS: usize = 200;
+/// The diametral platens' speed ramps from rest over this time, s (200 steps at the default
+/// 5e-5 s): a platen started at full speed strikes the tablet's outer granules, whose inertia
+/// (magnified by the force scale) would read as a peak load.
+pub const DIAMETRAL_ACCEL_S: f64 = 0.01;
 
-/// The diametral load is the mean platen load over this many steps.
-pub const DIAMETRAL_MEAN_STEPS: usize = 20;
+/// The diametral load is the mean platen load over this time, s (20 steps at 5e-5 s).
+pub const DIAMETRAL_MEAN_S: f64 = 1e-3;
 
 /// A diametral test's load must pass the force of this tensile stress, MPa, before a fall to
 /// half its peak counts as the break: below it the platens are still seating on the
@@ -163,7 +163,8 @@ impl Press {
             broke: None,
         };
         if self.config.phases.diametral {
-            let (peak, broke) = self.diametral(diameter, thickness, [centre[0], mid, centre[1]], progress)?;
+            let (peak, broke) =
+                self.diametral(diameter, thickness, [centre[0], mid, centre[1]], progress)?;
             outcome.diametral_peak_force_n = Some(peak);
             outcome.broke = Some(broke);
             outcome.tensile_strength_mpa =
@@ -205,6 +206,9 @@ impl Press {
         }
         let v = 1e-3 * self.config.phases.diametral_speed_mm_per_s * self.config.numerics.dt_s;
         let drop = self.config.phases.diametral_break_drop;
+        let dt = self.config.numerics.dt_s;
+        let ramp = (DIAMETRAL_ACCEL_S / dt).round().max(1.0);
+        let window = ((DIAMETRAL_MEAN_S / dt).round() as usize).max(1);
         let seating =
             DIAMETRAL_SEATING_MPA * 1e6 * std::f64::consts::PI * diameter * thickness / 2.0;
         let max_travel = 0.5 * DIAMETRAL_MAX_STRAIN * diameter;
@@ -213,7 +217,7 @@ impl Press {
         let mut steps = 0usize;
         while travel < max_travel {
             steps += 1;
-            travel += v * (steps as f64 / DIAMETRAL_ACCEL_STEPS as f64).min(1.0);
+            travel += v * (steps as f64 / ramp).min(1.0);
             for &(body, _, side, x) in &platens {
                 self.world.bodies[body].set_next_kinematic_translation(Vector::new(
                     (x - side * travel) as Real,
@@ -235,7 +239,7 @@ impl Press {
             progress(self, super::Phase::Diametral);
             // The load over the last steps: a single step's reading rattles as granules
             // under the platens settle.
-            let recent = &self.diametral_rows[self.diametral_rows.len().saturating_sub(DIAMETRAL_MEAN_STEPS)..];
+            let recent = &self.diametral_rows[self.diametral_rows.len().saturating_sub(window)..];
             let mean = recent.iter().map(|r| r.force_n).sum::<f64>() / recent.len() as f64;
             peak = peak.max(mean);
             if peak > seating && mean < (1.0 - drop) * peak {
@@ -252,7 +256,9 @@ impl Press {
             .colliders()
             .iter()
             .zip(self.powder.granules())
-            .map(|(&c, g)| (self.world.colliders[c].translation().x as f64 - centre).abs() + g.radius)
+            .map(|(&c, g)| {
+                (self.world.colliders[c].translation().x as f64 - centre).abs() + g.radius
+            })
             .fold(0.0, f64::max)
     }
 }

@@ -226,7 +226,10 @@ impl PressConfig {
             "phases.diametral_speed_mm_per_s",
             p.diametral_speed_mm_per_s,
             (Excluded(0.0), Included(limit)),
-            &format!(" mm/s (a tenth of the smallest radius, {:.4} mm, a step)", 1e3 * r_min),
+            &format!(
+                " mm/s (a tenth of the smallest radius, {:.4} mm, a step)",
+                1e3 * r_min
+            ),
         )
     }
 
