@@ -18,6 +18,7 @@
 //! | [`error`] | [`PowderError`], the one structured error type |
 //! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
 //! | [`coupling::contact_forces`] | the gather: contact manifolds in, per-granule normal-force sums out |
+//! | [`coupling::bonds`] | bonds that form under pressure, as Rapier impulse joints: their rule, route and limits |
 //! | [`numerics`] | [`NumericsRequest`] to [`Numerics`]: time step, contact springs, force scale, length unit from the granules; [`numerics::check`] of a world |
 //! | [`scene`] | ready-made test scenes (a square die bed) and a world tuned for compaction |
 //! | [`curve`] | [`curve::CompactionCurve`]: held points, density at a pressure, pressure at a density, Heckel and Kawakita fits |

@@ -103,6 +103,19 @@ impl Pair {
         }
     }
 
+    /// One step whose update is handed no impulse joints.
+    fn step_without_joints(&mut self) -> Result<rapier_powder::StepReport, PowderError> {
+        let w = &mut self.w;
+        w.step();
+        self.powder.update(RapierSets {
+            bodies: &mut w.bodies,
+            colliders: &mut w.colliders,
+            narrow_phase: &w.narrow_phase,
+            integration_parameters: &w.integration_parameters,
+            impulse_joints: None,
+        })
+    }
+
     fn bond(&self) -> rapier_powder::BondInfo {
         let bonds: Vec<_> = self.powder.bonds().collect();
         assert_eq!(bonds.len(), 1, "one bond");
@@ -291,17 +304,7 @@ fn materials_without_bonds_make_no_joints() {
     assert!(p.w.impulse_joints.is_empty());
     assert_eq!(p.powder.last_report().bonds, BondCounts::default());
     // Without bonds the world's joints are not needed.
-    let w = &mut p.w;
-    w.step();
-    p.powder
-        .update(RapierSets {
-            bodies: &mut w.bodies,
-            colliders: &mut w.colliders,
-            narrow_phase: &w.narrow_phase,
-            integration_parameters: &w.integration_parameters,
-            impulse_joints: None,
-        })
-        .unwrap();
+    p.step_without_joints().unwrap();
 }
 
 #[test]
@@ -309,18 +312,7 @@ fn bonds_refuse_a_world_without_joints_and_shapes_other_than_balls() {
     let mut p = pair(bonded_material());
     p.press(2.0, 50);
     let states = p.powder.states().to_vec();
-    let w = &mut p.w;
-    w.step();
-    let e = p
-        .powder
-        .update(RapierSets {
-            bodies: &mut w.bodies,
-            colliders: &mut w.colliders,
-            narrow_phase: &w.narrow_phase,
-            integration_parameters: &w.integration_parameters,
-            impulse_joints: None,
-        })
-        .unwrap_err();
+    let e = p.step_without_joints().unwrap_err();
     assert!(matches!(e, PowderError::BondsNeedJoints), "{e}");
     assert!(e.to_string().contains("material.bond_strength_pa"), "{e}");
     assert_eq!(
@@ -331,6 +323,7 @@ fn bonds_refuse_a_world_without_joints_and_shapes_other_than_balls() {
 
     let mut powder = PowderPipeline::new(Settings::default(), CouplingConfig::default()).unwrap();
     let mat = powder.add_material(bonded_material()).unwrap();
+    let w = &mut p.w;
     let (_, cube) = w.insert(
         RigidBodyBuilder::dynamic(),
         ColliderBuilder::cuboid(R, R, R),

@@ -1,6 +1,7 @@
 //! The bonded tablet after compaction: ejected in one piece, its ejection force the die
 //! wall's friction on the stress it keeps, its out-of-die size and its diametral strength.
-//! The default (MCC) scene scaled to 400 granules with bonds of 60 MPa, pressed to 150 MPa.
+//! The default (MCC) scene scaled to 400 granules with bonds of 60 MPa, pressed to 150 MPa;
+//! the same scene with bonds off keeps none of it.
 #![cfg(feature = "report")]
 
 use approx::assert_relative_eq;
@@ -80,6 +81,7 @@ fn without_wall_friction_the_ejection_force_falls_below_a_tenth() {
 #[test]
 fn an_unbonded_material_runs_no_tablet_phases() {
     let mut c = PressConfig::default().with_granule_count(300);
+    c.material.bond_strength_pa = None;
     c.compression.target_pressure_mpa = 60.0;
     let mut press = Press::new(c).expect("scene builds");
     let o = press.run(|_, _| {}).expect("run");

@@ -355,7 +355,12 @@ impl Roller {
     /// place) and the ordinary bodies; the roller is placed once the layer has settled.
     pub fn new(scene: RollerScene) -> Result<Roller, Box<dyn Error>> {
         scene.validate()?;
-        let material = Material::from_ron_file(MATERIAL_FILE)?;
+        // Bonds off: a quarter of the layer is cubes, which do not bond, and the figures of
+        // docs/roller.md are the unbonded layer's.
+        let material = Material {
+            bond_strength_pa: None,
+            ..Material::from_ron_file(MATERIAL_FILE)?
+        };
         let r = 1e-3 * scene.granule_radius_mm;
         let numerics = numerics(r, &material, scene.contact_frequency_hz, OVERLAP_BOUND);
         let settings = Settings::from_fix_command(

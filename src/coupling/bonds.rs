@@ -7,7 +7,7 @@
 //! |---|---|---|
 //! | pair compaction | `omega_ij = (omega_i + omega_j) / 2`, `omega = (alpha - alpha_min) / (1 - alpha_min)` | - |
 //! | formation | two ball granules whose materials both bond ([`Material::bond_strength_pa`](crate::Material::bond_strength_pa)) touch (`r_i + r_j > |c_i - c_j|`) with `omega_ij > 0`: the bond is pending, its contact carrying the pair's load | - |
-//! | setting | a pending bond's contact opens (`r_i + r_j <= |c_i - c_j|`, the bed unloading) at least [`BOND_SETTLE_UPDATES`] (100) updates after the pair last compacted: its joint is made with the pair as it stands, no stretch and no shear | - |
+//! | setting | a pending bond's contact opens (`r_i + r_j <= |c_i - c_j|`, the bed unloading) at least [`BOND_SETTLE_S`] (5 ms) after the pair last compacted (its `omega_ij` rising faster than [`BOND_COMPACTING_RATE`], 2 /s): its joint is made with the pair as it stands, no stretch and no shear | - |
 //! | parting | a pending bond's contact opens sooner: the pair slid apart as the bed rearranged, and the bond is lost ([`BondBreak::Parted`]) | - |
 //! | bonded area | `A_ij = omega_ij,max pi r*^2`, `r* = 2 r0_i r0_j / (r0_i + r0_j)`, the largest `omega_ij` the pair reached while touching | m^2 |
 //! | bond strength | `sigma_b = min(sigma_b,i, sigma_b,j)` | Pa |
@@ -36,14 +36,14 @@
 //! A solver contact never pulls (rapier3d 0.36.1 clamps its normal impulse at zero), so a bond
 //! is an impulse joint (`GenericJoint`): its two shear axes and its rotation locked, its normal
 //! axis limited to `(-(r_i + r_j), 0]` so that it pulls once the surfaces separate and lets the
-//! contact carry compression. The locked rotation keeps the bond's frame on the pair's axis
-//! (with the rotation free, a granule's spin tilts the shear axes into the contact's overlap,
-//! and the pair spins up); the moment it carries does not enter the break rule. Each joint is a soft
-//! constraint of the contacts' own frequency and damping ratio
+//! contact carry compression. The locked rotation makes the bond a rigid bridge, holding
+//! rolling and twisting as well as sliding, as a solid bridge does; the moment it carries does
+//! not enter the break rule. Each joint is a soft constraint of the contacts' own frequency and
+//! damping ratio
 //! (`IntegrationParameters::contact_softness`), solved implicitly with the contacts in every
 //! substep: a bond of the contacts' frequency is stable at the press's step, where an explicit
 //! pair force added between steps is not (`2 pi f dt` is 10 at the defaults, and an explicit
-//! spring diverges above 2). The forces above are the solver's: Rapier 0.36.1 writes each
+//! spring is unstable above 2: tests/bonds.rs). The forces above are the solver's: Rapier 0.36.1 writes each
 //! joint row's impulse of the last substep back into the joint (`ImpulseJoint::impulses`,
 //! `JointLimits::impulse`), and without joint warm-starting (Rapier's default) each substep
 //! solves its own, so the force is that impulse over the substep (tests/bonds.rs reads a held
@@ -82,14 +82,15 @@ pub const BOND_JOINT_TAG: u128 = 0x7261_7069_6572_2d70_6f77_6465_722d_626f;
 /// A bond breaks when its anchors separate by more than this fraction of the smaller radius.
 pub const BOND_RANGE: f64 = 0.05;
 
-/// A pending bond is set when its contact opens at least this many updates after the pair
-/// last compacted (its `omega_ij` rose by more than [`BOND_COMPACTING_OMEGA`]); sooner, the pair parted while the bed rearranged, and
-/// the bond is lost.
-pub const BOND_SETTLE_UPDATES: u64 = 100;
+/// A pending bond is set when its contact opens at least this long after the pair last
+/// compacted (its `omega_ij` rising faster than [`BOND_COMPACTING_RATE`]), s; sooner, the pair
+/// parted while the bed rearranged, and the bond is lost. 5 ms is 100 steps at the default
+/// 5e-5 s, half the dwell. Times, not step counts, so that a halved step keeps the rule.
+pub const BOND_SETTLE_S: f64 = 5e-3;
 
-/// A pair compacts in an update when its `omega_ij` rises by more than this (a bed pressed
-/// at the default's 20 /s gains about 1e-3 a step; at rest it creeps by far less).
-pub const BOND_COMPACTING_OMEGA: f64 = 1e-4;
+/// A pair compacts while its `omega_ij` rises faster than this, 1/s (a bed pressed at the
+/// default's 20 /s gains about 20 /s; at rest it creeps far slower): 1e-4 a step at 5e-5 s.
+pub const BOND_COMPACTING_RATE: f64 = 2.0;
 
 /// A broken pair bonds again once its `omega_ij` passes the one at the break by this factor.
 pub const REBOND_FACTOR: f64 = 1.01;
@@ -105,7 +106,7 @@ pub enum BondBreak {
     Range,
     /// One of its granules (or their bodies, or the joint) left the world.
     Removed,
-    /// Pending, its contact opened fewer than [`BOND_SETTLE_UPDATES`] updates after the pair
+    /// Pending, its contact opened less than [`BOND_SETTLE_S`] after the pair
     /// last compacted: the pair parted while the bed still rearranged.
     Parted,
 }
@@ -282,6 +283,10 @@ pub(crate) struct BondContext<'a> {
     pub(crate) colliders: &'a ColliderSet,
     /// Substeps over `dt`, 1/s: a joint's impulse of the last substep times this is its force.
     pub(crate) substeps_over_dt: f64,
+    /// The step, s.
+    pub(crate) dt: f64,
+    /// [`BOND_SETTLE_S`] in updates of this step.
+    pub(crate) settle_updates: u64,
     /// The force scale `s`.
     pub(crate) force_scale: f64,
 }
@@ -405,13 +410,13 @@ impl BondNetwork {
         let touches = touching(g, a, b);
         let (mut omega, mut area) = (bond.omega, bond.area);
         let pair_omega = 0.5 * (g.omega[a] + g.omega[b]);
-        let rose = pair_omega > omega + BOND_COMPACTING_OMEGA && touches;
+        let rose = pair_omega > omega + BOND_COMPACTING_RATE * cx.dt && touches;
         if pair_omega > omega && touches {
             omega = pair_omega;
             area = omega * reduced_area(g.r0[a], g.r0[b]);
         }
         let Some(set) = &bond.set else {
-            if !touches && self.updates - bond.rose_at < BOND_SETTLE_UPDATES {
+            if !touches && self.updates - bond.rose_at < cx.settle_updates {
                 return Err(BondBreak::Parted);
             }
             return Ok(Reading::Pending {

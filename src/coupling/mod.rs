@@ -5,10 +5,13 @@
 //! ```text
 //! PhysicsPipeline::step ──> PowderPipeline::update
 //!                            1. refresh: granule centres and reach (skip test of step 2)
-//!                            2. gather: narrow-phase solver contacts -> F_i, K_i per granule
-//!                            3. law: p_this = F_i / (4 pi r_i^2 s Y_i), coupled update (rayon)
-//!                            4. commit steps 1-3; drop granules whose collider was removed
-//!                            5. rescale: r_i = r0_i (alpha_min / alpha_i)^beta, mass fixed
+//!                            2. gather: narrow-phase solver contacts -> F_i, K_i per granule;
+//!                               bonds (when a material bonds): joints' tension T_i, breaks
+//!                            3. law: p_this = (F_i - T_i) / (4 pi r_i^2 s Y_i), coupled update (rayon)
+//!                            4. commit steps 1-3 (and the bonds' breaks, settings, formations);
+//!                               drop granules whose collider was removed
+//!                            5. rescale: r_i = r0_i (alpha_min / alpha_i)^beta, mass fixed;
+//!                               set bonds' anchors follow the radii
 //! ```
 //!
 //! Steps 1 to 3 write into scratch buffers; an error in step 3 returns before the commit,
@@ -18,6 +21,7 @@
 //! |---|---|
 //! | `mod.rs` | [`PowderPipeline`]: registration, the update's pipeline |
 //! | [`contact_forces`] | step 2, the gather: contact manifolds in, per-granule force sums out |
+//! | [`bonds`] | bonds between compacted granules (Rapier impulse joints): read after the gather, their tension into the law, formed, set and broken at the commit |
 //! | `config.rs` | [`CouplingConfig`], [`RadiusMapping`], [`MaterialId`] |
 //! | `rescale.rs` | step 5: [`effective_radius`] and the rescaled shapes |
 //! | `report.rs`, `queries.rs` | [`StepReport`], [`GranuleInfo`], [`Totals`] and the queries |
@@ -102,7 +106,9 @@ use handle_index::HandleIndex;
 use rescale::ShapeKind;
 
 pub use crate::law::ContactLoad;
-pub use bonds::{BOND_JOINT_TAG, BOND_SETTLE_UPDATES, BondBreak, BondCounts, BondInfo};
+pub use bonds::{
+    BOND_COMPACTING_RATE, BOND_JOINT_TAG, BOND_SETTLE_S, BondBreak, BondCounts, BondInfo,
+};
 pub use config::{CouplingConfig, DEFAULT_PHI_JAM, MaterialId, RadiusMapping};
 pub use contact_forces::{BoundaryForce, LawForce};
 pub use report::{GranuleInfo, OverlapWarning, StepReport, Totals, UpdateTimings};
@@ -604,6 +610,8 @@ impl PowderPipeline {
             bodies,
             colliders,
             substeps_over_dt: params.num_solver_iterations.max(1) as f64 / params.dt as f64,
+            dt: params.dt as f64,
+            settle_updates: (bonds::BOND_SETTLE_S / params.dt as f64).round() as u64,
             force_scale: self.config.force_scale,
         }
     }

@@ -369,8 +369,9 @@ impl Default for PhasesConfig {
 }
 
 /// Everything a punch-press run uses. [`PressConfig::default()`] is the default scene,
-/// `assets/punch_press.ron`: an MCC-like tablet (exponential hardening, c0 689, h 6.49) of 2000
-/// granules in a 10 mm die under a 9 mm feed frame, loaded at a true strain rate of 20 /s.
+/// `assets/punch_press.ron`: an MCC-like tablet (exponential hardening, c0 689, h 6.49, bonds
+/// of 68 MPa) of 2000 granules in a 10 mm die under a 9 mm feed frame, loaded at a true strain
+/// rate of 20 /s.
 ///
 /// A scene file may leave sections and fields out. A field left out of a section takes
 /// that section type's default (each field's doc gives it); a section left out takes its

@@ -57,12 +57,13 @@
 //!
 //! The stress ratio `sigma_radial / sigma_axial` compares with the 0.3-0.5 measured for MCC.
 //!
-//! This model's compact keeps no residual radial stress after unloading: its granules have
-//! no cohesion and Rapier's friction no tangential spring, so the compact relaxes onto the
-//! retracting punch. The ejection force is then the wall's friction on the tablet's
-//! acceleration over `ejection_accel_steps`, an inertial load that vanishes as the ramp
-//! lengthens: read it as this model's lack of residual stress, not as a prediction of a
-//! press's. `docs/press.md` gives the measurements behind the defaults.
+//! A bonded compact (the default material bonds) keeps its elastic recovery against the wall
+//! after unloading: its bonds hold it, and the ejection force is the wall's friction on that
+//! residual radial stress. An unbonded compact keeps none (Rapier's friction has no
+//! tangential spring, so it relaxes onto the retracting punch), and its ejection force is the
+//! wall's friction on the tablet's acceleration over `ejection_accel_steps`, an inertial load
+//! that vanishes as the ramp lengthens. `docs/press.md` gives the measurements behind the
+//! defaults, `docs/tablet.md` the tablet's.
 //!
 //! # Files
 //!
