@@ -19,8 +19,10 @@
 //! unbonded and bonded (`bond_strength_pa` 60 MPa), presses both as above, then retracts the
 //! punch by 0.05 radius over 50 steps: the bonded bed's pending bonds set as its contacts
 //! open. It prints Rapier's step and the update, bonded against unbonded, while compacting
-//! (bonds pending: the plugin's read of them) and once unloaded (bonds set: Rapier solves
-//! their joints), and the bonds' share of the bonded step plus update.
+//! and once unloaded (bonds set: Rapier solves their joints), and the bonds' share of the
+//! bonded step plus update. The two beds are two scenes, not one: this bed's contacts open as
+//! its layers close in (1 cm balls at 5e-4 s, 10 steps to the settle time), bonds set
+//! mid-press and the bonded bed compacts differently, so each row compares two states.
 //!
 //! The serial and the rayon plugin are two `PowderPipeline`s registered on the same colliders
 //! of one world, both updated after every step (the timed one first): a granule's update does
@@ -165,7 +167,7 @@ fn bonds(_c: &mut Criterion) {
         let unloaded = press.summary(0, steps);
         let set = press.world.impulse_joints.len();
         eprintln!(
-            "[bonds {n} {label}] built and pressed in {:.1} s; {pending} bonds pending while              compacting, {set} joints once unloaded",
+            "[bonds {n} {label}] built and pressed in {:.1} s; {pending} bonds standing while compacting, {set} joints once unloaded",
             t0.elapsed().as_secs_f64()
         );
         rows.push((compacting, unloaded));
@@ -175,7 +177,7 @@ fn bonds(_c: &mut Criterion) {
     for (what, a, b) in [("compacting", c0, c1), ("unloaded", u0, u1)] {
         let extra = (b.step + b.update) - (a.step + a.update);
         eprintln!(
-            "granules {n}, {what}: rapier step {:.2} ms bonded against {:.2} ms, plugin {:.2}              against {:.2} ms; the bonds' share of the bonded step and update {:.1}% ({steps}              steps each, medians)",
+            "granules {n}, {what}: rapier step {:.2} ms bonded against {:.2} ms, plugin {:.2} against {:.2} ms; the bonds' share of the bonded step and update {:.1}% ({steps} steps each, medians)",
             ms(b.step),
             ms(a.step),
             ms(b.update),

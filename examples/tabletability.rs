@@ -47,6 +47,10 @@ struct Args {
     /// Scale the scene to this many granules (`PressConfig::with_granule_count`).
     #[arg(long)]
     granules: Option<usize>,
+    /// Tablets per pressure, from fills of consecutive seeds (`granules.seed`, +1, ...), in
+    /// [1, 64]: a single tablet's strength scatters by some 15-25%.
+    #[arg(long, default_value_t = 1)]
+    fills: usize,
     /// The material's bond strength, MPa (replaces the scene's).
     #[arg(long)]
     bond_strength_mpa: Option<f64>,
@@ -69,6 +73,7 @@ const DENSITIES: [f64; 3] = [0.7, 0.85, 0.9];
 #[derive(Debug, Clone, Serialize)]
 struct Tablet {
     target_pressure_mpa: f64,
+    seed: u64,
     pressure_mpa: f64,
     in_die_relative_density: f64,
     relative_density: f64,
@@ -96,6 +101,7 @@ struct Summary {
 
 fn press(config: PressConfig, target: f64) -> Result<Tablet, PowderError> {
     let started = Instant::now();
+    let seed = config.granules.seed;
     let mut press = Press::new(config)?;
     let o = press.run(|_, _| {})?;
     let t = o.tablet.ok_or_else(|| PowderError::MissingField {
@@ -104,6 +110,7 @@ fn press(config: PressConfig, target: f64) -> Result<Tablet, PowderError> {
     })?;
     Ok(Tablet {
         target_pressure_mpa: target,
+        seed,
         pressure_mpa: o.max_punch_pressure_mpa,
         in_die_relative_density: o.max_relative_density,
         relative_density: t.relative_density,
@@ -155,16 +162,20 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         .into());
     }
     base.phases.diametral = true;
-    if args.pressures.len() < 2 {
-        return Err(format!(
-            "--pressures: {} given, at least 2 needed for a fit",
-            args.pressures.len()
-        )
-        .into());
+    if args.pressures.is_empty() {
+        return Err("--pressures: give at least one (two or more for a fit)".into());
+    }
+    if !(1..=64).contains(&args.fills) {
+        return Err(format!("--fills {}: allowed [1, 64]", args.fills).into());
     }
     let mut configs = Vec::new();
-    for &p in &args.pressures {
+    for (&p, k) in args
+        .pressures
+        .iter()
+        .flat_map(|p| (0..args.fills as u64).map(move |k| (p, k)))
+    {
         let mut c = base.clone();
+        c.granules.seed = base.granules.seed.wrapping_add(k);
         c.compression.target_pressure_mpa = p;
         // Each tablet ends on its pressure: the scene's density target (0.95 by default)
         // would stop the stroke short of 250 MPa and more.
@@ -183,7 +194,11 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         .into_par_iter()
         .map(|(c, p)| press(c, p))
         .collect::<Result<Vec<_>, _>>()?;
-    tablets.sort_by(|a, b| a.target_pressure_mpa.total_cmp(&b.target_pressure_mpa));
+    tablets.sort_by(|a, b| {
+        (a.target_pressure_mpa, a.seed)
+            .partial_cmp(&(b.target_pressure_mpa, b.seed))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
 
     let fit = ryshkewitch_fit(
         &tablets
@@ -299,6 +314,33 @@ fn print(s: &Summary, out: &std::path::Path) {
             t.ejection_force_n.unwrap_or(f64::NAN),
             t.capping_index.unwrap_or(f64::NAN),
         );
+    }
+    let mut targets: Vec<f64> = s.tablets.iter().map(|t| t.target_pressure_mpa).collect();
+    targets.dedup();
+    for &target in &targets {
+        let at: Vec<&Tablet> = s
+            .tablets
+            .iter()
+            .filter(|t| t.target_pressure_mpa == target)
+            .collect();
+        if at.len() > 1 {
+            let mean =
+                |f: &dyn Fn(&Tablet) -> f64| at.iter().map(|t| f(t)).sum::<f64>() / at.len() as f64;
+            let (d, st) = (
+                mean(&|t| t.relative_density),
+                mean(&|t| t.tensile_strength_mpa),
+            );
+            let var = at
+                .iter()
+                .map(|t| (t.tensile_strength_mpa - st).powi(2))
+                .sum::<f64>()
+                / (at.len() - 1) as f64;
+            println!(
+                "  {} tablets at {target} MPa: D {d:.3}, sigma_t {st:.2} +- {:.2} MPa (standard error)",
+                at.len(),
+                (var / at.len() as f64).sqrt()
+            );
+        }
     }
     if s.tablets.iter().any(|t| !t.broke) {
         println!("  * did not break within the test's travel: not fitted");
