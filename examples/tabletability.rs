@@ -200,13 +200,21 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             .unwrap_or(std::cmp::Ordering::Equal)
     });
 
-    let fit = ryshkewitch_fit(
-        &tablets
-            .iter()
-            .filter(|t| t.broke)
-            .map(|t| (t.relative_density, t.tensile_strength_mpa))
-            .collect::<Vec<_>>(),
-    );
+    // A fit needs tablets pressed to two pressures at least (fills of one pressure differ in
+    // density by their scatter only).
+    let mut pressures: Vec<f64> = tablets.iter().map(|t| t.target_pressure_mpa).collect();
+    pressures.dedup();
+    let fit = (pressures.len() >= 2)
+        .then(|| {
+            ryshkewitch_fit(
+                &tablets
+                    .iter()
+                    .filter(|t| t.broke)
+                    .map(|t| (t.relative_density, t.tensile_strength_mpa))
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .flatten();
     let summary = Summary {
         granules: base.granules.count,
         bond_strength_pa: base.material.bond_strength_pa,
