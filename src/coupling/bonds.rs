@@ -235,6 +235,7 @@ pub(crate) struct BondStep {
 #[derive(Debug, Clone, Default)]
 pub(crate) struct BondNetwork {
     bonds: Vec<Bond>,
+    /// The pairs of `bonds`, kept with them.
     bonded: HashSet<(u64, u64)>,
     /// Pair key -> the pair's largest `omega_ij` when its bond broke.
     broken: HashMap<(u64, u64), f64>,
@@ -482,7 +483,8 @@ impl BondNetwork {
     ) {
         let mut counts = BondCounts::default();
         let mut readings = step.readings.iter();
-        let (broken, breaks_of, now) = (&mut self.broken, &mut self.breaks_of, self.updates);
+        let (broken, breaks_of, bonded) = (&mut self.broken, &mut self.breaks_of, &mut self.bonded);
+        let now = self.updates;
         self.bonds.retain_mut(|bond| {
             let reading = readings.next().copied().unwrap_or(Err(BondBreak::Removed));
             let cause = match reading {
@@ -530,7 +532,9 @@ impl BondNetwork {
             if let Some(set) = &bond.set {
                 joints.remove(set.joint, true);
             }
-            broken.insert(pair_key(bond.colliders[0], bond.colliders[1]), bond.omega);
+            let key = pair_key(bond.colliders[0], bond.colliders[1]);
+            bonded.remove(&key);
+            broken.insert(key, bond.omega);
             for h in bond.colliders {
                 *breaks_of.entry(key_of(h)).or_insert(0) += 1;
             }
@@ -538,8 +542,10 @@ impl BondNetwork {
         });
         for new in &step.forms {
             let g = &cx.granules;
+            let colliders = [g.handles[new.granules[0]], g.handles[new.granules[1]]];
+            self.bonded.insert(pair_key(colliders[0], colliders[1]));
             self.bonds.push(Bond {
-                colliders: [g.handles[new.granules[0]], g.handles[new.granules[1]]],
+                colliders,
                 set: None,
                 area: new.area,
                 omega: new.omega,
@@ -550,12 +556,6 @@ impl BondNetwork {
             });
             counts.formed += 1;
         }
-        self.bonded.clear();
-        self.bonded.extend(
-            self.bonds
-                .iter()
-                .map(|b| pair_key(b.colliders[0], b.colliders[1])),
-        );
         counts.standing = self.bonds.len();
         self.counts = counts;
         self.updates += 1;
