@@ -222,6 +222,14 @@ fn check_outcome(config: &PressConfig, o: &PressOutcome, n: usize) {
             | "elastic_recovery_percent"
             | "residual_radial_wall_force_n" => !config.phases.unloading,
             "ejection_force_n" => !config.phases.ejection,
+            // A bonded material's tablet phases, after the ejection.
+            "intact_mass_fraction" | "out_of_die_recovery_percent" | "tablet" => {
+                !(config.phases.ejection && config.material.bonds())
+            }
+            "tensile_strength_mpa" | "capping_index" => {
+                !(config.phases.ejection && config.material.bonds() && config.phases.diametral)
+            }
+            "bonds_under_load" | "bonds" => !config.material.bonds(),
             _ => false,
         };
         assert!(
