@@ -4,6 +4,7 @@
 //! ```sh
 //! cargo run --release --example granule_count
 //! cargo run --release --example granule_count -- --granules 1000,2000,4000 --fills 4 --out out/granule_count
+//! cargo run --release --example granule_count -- --material out/calibrate/material.ron
 //! ```
 //!
 //! Each count `N` presses `PressConfig::with_granule_count(N)` of `--config` (bore, die height
@@ -31,6 +32,9 @@ use serde::Serialize;
 #[path = "shared/fills.rs"]
 mod fills;
 use fills::{check_fills, mean_se, pressure_cell};
+#[path = "shared/material.rs"]
+mod material;
+use material::apply_material;
 
 /// Press one scene at several granule counts and fills; print P at D 0.7 / 0.8 / 0.9.
 #[derive(Parser, Debug)]
@@ -42,6 +46,10 @@ struct Args {
     /// Granule counts, comma separated.
     #[arg(long, value_delimiter = ',', default_value = "1000,2000,4000,8000")]
     granules: Vec<usize>,
+    /// Press with this material (RON, as `Material::from_ron_file` reads it) instead of the
+    /// scene's.
+    #[arg(long)]
+    material: Option<PathBuf>,
     /// Fills per count, in [1, 64].
     #[arg(long, default_value_t = 4)]
     fills: usize,
@@ -111,16 +119,29 @@ fn run(args: &Args) -> Result<(), String> {
     }
     let mut base = PressConfig::from_ron_file(&args.config)
         .map_err(|e| format!("--config {}: {e}", args.config.display()))?;
+    if let Some(file) = &args.material {
+        let source = apply_material(&mut base, file).map_err(|e| e.to_string())?;
+        eprintln!(
+            "material {}{}",
+            file.display(),
+            source
+                .fitted_on
+                .as_ref()
+                .map_or(String::new(), |scene| format!(" (fitted on {scene})"))
+        );
+        if let Some(warning) = source.scene_warning(&args.config) {
+            eprintln!("warning: {warning}");
+        }
+    }
     // The compaction curve is the study's subject: bonds off (pending while the bed is
     // pressed, they leave it within 0.5% in D, docs/tablet.md), and no tablet phases.
     base.material.bond_strength_pa = None;
     let mut scenes = Vec::new();
     for &n in &args.granules {
         for k in 0..args.fills as u64 {
-            let mut c = base.clone().with_granule_count(n);
+            let mut c = base.clone();
             c.granules.seed = base.granules.seed.wrapping_add(k);
-            c.validate()
-                .map_err(|e| format!("--granules {n}: the scene scaled to {n} granules: {e}"))?;
+            let c = c.scaled_to(n).map_err(|e| format!("--granules {n}: {e}"))?;
             scenes.push(c);
         }
     }

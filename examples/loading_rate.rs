@@ -167,7 +167,9 @@ fn scenes(args: &Args) -> Result<(Vec<(PressConfig, Setting)>, Setting), String>
         ));
     }
     if let Some(n) = args.granules {
-        base = base.with_granule_count(n);
+        base = base
+            .scaled_to(n)
+            .map_err(|e| format!("--granules {n}: {e}"))?;
     }
     let slowest = args.rates.iter().copied().fold(f64::INFINITY, f64::min);
     let reference = Setting {

@@ -3,7 +3,12 @@
 //! ```sh
 //! cargo run --release --example punch_press
 //! cargo run --release --example punch_press -- --config assets/punch_press.ron --out out/punch_press --granules 500 --vtk-every 200
+//! cargo run --release --example punch_press -- --material assets/materials/exponential/mcc.ron
 //! ```
+//!
+//! `--material FILE.ron` presses the scene with that material (the `material.ron` that
+//! `calibrate` writes, say); the summary names the file and the scene it was fitted on, and
+//! warns when that is not the scene pressed.
 //!
 //! Writes to `--out` (default `out/punch_press/`):
 //! - `compaction.csv`: one row per recorded step (the `converged` column marks the rows
@@ -30,6 +35,10 @@ use rapier_powder::report::vtk::write_granules_vtk;
 use rapier_powder::report::{LinePlot, Mark, write_csv};
 use serde::Serialize;
 
+#[path = "shared/material.rs"]
+mod material;
+use material::{MaterialSource, apply_material};
+
 /// Simulate one tablet on a punch-press scene and write its compaction record.
 #[derive(Parser, Debug)]
 #[command(version, about)]
@@ -40,6 +49,10 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "out/punch_press")]
     out: PathBuf,
+    /// Press with this material (RON, as `Material::from_ron_file` reads it) instead of the
+    /// scene's.
+    #[arg(long)]
+    material: Option<PathBuf>,
     /// Number of granules: the scene scaled to it (`PressConfig::with_granule_count`: bore,
     /// die height and feed frame by `(N / the scene's N)^(1/3)`, the same granule sizes and
     /// strain rate), to check a curve's convergence in granule count.
@@ -60,6 +73,9 @@ const MOVING_ROWS_MIN_DENSITY: f64 = 0.55;
 /// `summary.json`.
 #[derive(Serialize)]
 struct Summary {
+    /// The material file pressed (`--material`), and where its header says it was fitted;
+    /// `null` for the scene's own material.
+    material: Option<MaterialSource>,
     outcome: PressOutcome,
     heckel: Option<HeckelFit>,
     kawakita: Option<KawakitaFit>,
@@ -98,11 +114,20 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut config = PressConfig::from_ron_file(&args.config)?;
+    let material = match &args.material {
+        Some(file) => Some(apply_material(&mut config, file)?),
+        None => None,
+    };
     if let Some(n) = args.granules {
-        config = config.with_granule_count(n);
-        config
-            .validate()
-            .map_err(|e| format!("--granules {n}: the scene scaled to {n} granules: {e}"))?;
+        config = config
+            .scaled_to(n)
+            .map_err(|e| format!("--granules {n}: {e}"))?;
+    }
+    if let Some(warning) = material
+        .as_ref()
+        .and_then(|m| m.scene_warning(&args.config))
+    {
+        eprintln!("punch_press: warning: {warning}");
     }
     if args.vtk_every == Some(0) {
         return Err("--vtk-every must be at least 1".into());
@@ -146,6 +171,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         (0.0, outcome.max_punch_pressure_mpa),
     );
     let summary = Summary {
+        material,
         density_at_100_mpa: loading.density_at(100.0),
         density_at_200_mpa: loading.density_at(200.0),
         moving_rows: MovingRowExcess::of_rows(rows, MOVING_ROWS_MIN_DENSITY),
@@ -349,6 +375,15 @@ fn print_summary(s: &Summary, out: &Path) {
         "punch press: {} granules, {} steps, {:.1} s",
         s.granules, s.steps, s.wall_time_s
     );
+    if let Some(m) = &s.material {
+        println!(
+            "  material                     {}{}",
+            m.file.display(),
+            m.fitted_on
+                .as_ref()
+                .map_or(String::new(), |scene| format!(" (fitted on {scene})"))
+        );
+    }
     if o.compression_budget_spent {
         println!(
             "  the compression spent its step budget (compression.max_steps) short of its targets: the record ends at the last held point"

@@ -34,6 +34,10 @@ use rapier_powder::report::{LinePlot, Mark, write_csv};
 use rayon::prelude::*;
 use serde::Serialize;
 
+#[path = "shared/material.rs"]
+mod material;
+use material::apply_material;
+
 /// Press a series of tablets and break each; fit strength against density.
 #[derive(Parser, Debug)]
 #[command(version, about)]
@@ -41,6 +45,10 @@ struct Args {
     /// The scene (RON); its material must bond.
     #[arg(long, default_value = "assets/punch_press.ron")]
     config: PathBuf,
+    /// Press with this material (RON, as `Material::from_ron_file` reads it) instead of the
+    /// scene's; it must bond (or pass --bond-strength-mpa).
+    #[arg(long)]
+    material: Option<PathBuf>,
     /// Target punch pressures, MPa, comma separated.
     #[arg(long, value_delimiter = ',', default_value = "50,100,150,200,250,300")]
     pressures: Vec<f64>,
@@ -139,8 +147,24 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut base = PressConfig::from_ron_file(&args.config)?;
+    if let Some(file) = &args.material {
+        let source = apply_material(&mut base, file)?;
+        eprintln!(
+            "material {}{}",
+            file.display(),
+            source
+                .fitted_on
+                .as_ref()
+                .map_or(String::new(), |scene| format!(" (fitted on {scene})"))
+        );
+        if let Some(warning) = source.scene_warning(&args.config) {
+            eprintln!("warning: {warning}");
+        }
+    }
     if let Some(n) = args.granules {
-        base = base.with_granule_count(n);
+        base = base
+            .scaled_to(n)
+            .map_err(|e| format!("--granules {n}: {e}"))?;
     }
     if let Some(mpa) = args.bond_strength_mpa {
         base.material.bond_strength_pa = Some(1e6 * mpa);
@@ -157,7 +181,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     if !base.material.bonds() {
         return Err(format!(
             "{}: material.bond_strength_pa is not set: a tablet's strength needs bonds (or pass --bond-strength-mpa)",
-            args.config.display()
+            args.material.as_ref().unwrap_or(&args.config).display()
         )
         .into());
     }

@@ -1,6 +1,7 @@
 //! `PressConfig::default()` is the default scene: `assets/punch_press.ron` read back gives
 //! exactly the same configuration, field for field.
 
+use rapier_powder::PowderError;
 use rapier_powder::press::PressConfig;
 
 #[test]
@@ -59,4 +60,31 @@ fn a_scene_scaled_to_another_granule_count_keeps_its_shape() {
     assert_eq!(zero.die, base.die);
     let e = zero.validate().unwrap_err().to_string();
     assert!(e.contains("granules.count"), "{e}");
+}
+
+/// `scaled_to` refuses a count its scene cannot scale to with the fewest count it can, and
+/// that count is valid while the one below it is not; a valid count scales as
+/// `with_granule_count` does.
+#[test]
+fn scaled_to_names_the_fewest_granules() {
+    let base = PressConfig::default();
+    for count in [0, 3, 30] {
+        let e = base.scaled_to(count).unwrap_err();
+        let text = e.to_string();
+        assert!(text.starts_with("granules.count"), "{text}");
+        let PowderError::OutOfRange { allowed, .. } = &e else {
+            panic!("{e:?}");
+        };
+        let fewest: usize = allowed
+            .strip_prefix('[')
+            .and_then(|a| a.split(',').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no fewest count in {allowed}"));
+        assert!(fewest > 30 && fewest < base.granules.count, "{allowed}");
+        assert!(base.scaled_to(fewest).is_ok());
+        assert!(base.scaled_to(fewest - 1).is_err());
+    }
+    let scaled = base.scaled_to(500).unwrap();
+    assert_eq!(scaled.die, base.clone().with_granule_count(500).die);
+    assert!(base.scaled_to(2_000_000).is_err());
 }

@@ -4,6 +4,7 @@
 use std::f64::consts::PI;
 
 use super::config::{PressConfig, SizeDistribution};
+use crate::error::PowderError;
 use crate::numerics::{self, DEFAULT_OVERLAP_BOUND as OVERLAP_BOUND};
 use crate::rng::SplitMix;
 
@@ -136,6 +137,62 @@ fn steps_over(n: usize, k: f64) -> usize {
     match n {
         0 => 0,
         n => ((n as f64 / k).round() as usize).max(1),
+    }
+}
+
+/// The most granules a scene may hold (`granules.count`'s bound).
+const MAX_GRANULES: usize = 1_000_000;
+
+impl PressConfig {
+    /// [`PressConfig::with_granule_count`], validated: the scene scaled to `count` granules,
+    /// or an error that gives the counts this scene scales to.
+    ///
+    /// A scene scaled far down narrows its bore with the granules' size unchanged, so below
+    /// some count the largest granule no longer passes the bore or the bed is too shallow.
+    /// That count is found by bisection on validation (each count draws its own radii), and
+    /// the error is [`PowderError::OutOfRange`] on `granules.count` with the allowed range
+    /// `[fewest, 1000000]` and the reason the scaled scene gave. A count the scaled scene
+    /// refuses for another reason (a count above the bound, a scene already invalid) returns
+    /// that scene's own error.
+    pub fn scaled_to(&self, count: usize) -> Result<PressConfig, PowderError> {
+        let scaled = self.clone().with_granule_count(count);
+        let reason = match scaled.validate() {
+            Ok(()) => return Ok(scaled),
+            Err(e) => e,
+        };
+        let valid = |n: usize| self.clone().with_granule_count(n).validate().is_ok();
+        let upper = self.granules.count.clamp(1, MAX_GRANULES);
+        if count >= upper || !valid(upper) {
+            return Err(reason);
+        }
+        // What the scaled scene failed on (its own allowed range is of the unscaled fields).
+        let failed = match &reason {
+            PowderError::OutOfRange { field, value, .. } => format!("{field} = {value}"),
+            other => other.to_string(),
+        };
+        // The fewest valid count, by bisection between `count` (refused) and `upper` (valid).
+        let (mut refused, mut fewest) = (count, upper);
+        while fewest - refused > 1 {
+            let mid = refused + (fewest - refused) / 2;
+            if valid(mid) {
+                fewest = mid;
+            } else {
+                refused = mid;
+            }
+        }
+        Err(PowderError::OutOfRange {
+            field: format!(
+                "granules.count (the scene scaled to it: bore, die height and feed frame by \
+                 (N / {})^(1/3), the granule sizes kept)",
+                self.granules.count
+            )
+            .into(),
+            value: count as f64,
+            allowed: format!(
+                "[{fewest}, {MAX_GRANULES}] for this scene (at {count} granules it fails on {failed})"
+            )
+            .into(),
+        })
     }
 }
 

@@ -61,7 +61,7 @@ pub fn write_granules_vtk(
     let scalars =
         |name: &str, values: &[f64]| Attribute::scalars(name, 1).with_data(values.to_vec());
     let vtk = Vtk {
-        version: Version::new((4, 2)),
+        version: Version::new_legacy(4, 2),
         title: String::from("rapier-powder granules"),
         byte_order: ByteOrder::BigEndian,
         file_path: None,

@@ -1,0 +1,74 @@
+//! `--material FILE.ron`, shared by the examples that press a scene (`punch_press`,
+//! `tabletability`, `granule_count`): the scene's material replaced by a material file, such
+//! as the `material.ron` that `calibrate` writes.
+
+use std::path::{Path, PathBuf};
+
+use rapier_powder::Material;
+use rapier_powder::press::PressConfig;
+use serde::Serialize;
+
+/// A material read from a file, and what its header says of where it came from.
+#[derive(Debug, Clone, Serialize)]
+pub struct MaterialSource {
+    /// The file read.
+    pub file: PathBuf,
+    /// The scene `calibrate` fitted it on (its header's `on SCENE`), if the header says.
+    pub fitted_on: Option<String>,
+    /// The header's comment lines (`// ...`) at the top of the file, joined.
+    pub header: String,
+}
+
+impl MaterialSource {
+    /// A warning when the material was fitted on another scene than `scene`: the scenes
+    /// need not read one material alike (docs/calibration.md, "From the calibration scene to
+    /// the press").
+    pub fn scene_warning(&self, scene: &Path) -> Option<String> {
+        let fitted = self.fitted_on.as_deref()?;
+        let same = Path::new(fitted) == scene
+            || std::fs::canonicalize(fitted).ok() == std::fs::canonicalize(scene).ok();
+        (!same).then(|| {
+            format!(
+                "{} was fitted on {fitted}, pressed here on {}: the two scenes need not read one \
+                 material alike (docs/calibration.md, \"From the calibration scene to the \
+                 press\")",
+                self.file.display(),
+                scene.display()
+            )
+        })
+    }
+}
+
+/// Replaces `config`'s material with the one in `file` (validated as the scene is) and returns
+/// where it came from.
+pub fn apply_material(
+    config: &mut PressConfig,
+    file: &Path,
+) -> Result<MaterialSource, Box<dyn std::error::Error>> {
+    let material = Material::from_ron_file(file)?;
+    let text = std::fs::read_to_string(file)?;
+    let header: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| l.starts_with("//"))
+        .map(|l| l.trim_start_matches('/').trim())
+        .collect();
+    let header = header.join(" ");
+    config.material = material;
+    config
+        .validate()
+        .map_err(|e| format!("--material {}: {e}", file.display()))?;
+    Ok(MaterialSource {
+        file: file.to_path_buf(),
+        fitted_on: fitted_on(&header),
+        header,
+    })
+}
+
+/// The scene in a `calibrate` header: the word after "` on `" in "Fitted by ... to CSV on
+/// SCENE (...".
+fn fitted_on(header: &str) -> Option<String> {
+    let rest = header.strip_prefix("Fitted by")?;
+    let after = &rest[rest.find(" on ")? + 4..];
+    after.split_whitespace().next().map(str::to_string)
+}
