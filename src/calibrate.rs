@@ -116,8 +116,9 @@ pub fn read_measured_csv(path: impl AsRef<Path>) -> Result<CompactionCurve, Powd
 ///
 /// Errors name the file, the row and the value: a missing column, a cell that is not a
 /// number, a relative density outside (0, 1), a pressure that is not positive or does not
-/// rise from the row before (a loading branch rises), or fewer than [`MIN_MEASURED_POINTS`]
-/// rows.
+/// rise from the row before, a relative density below the row before's (a loading branch
+/// densifies as its pressure rises; an equal one is kept), or fewer than
+/// [`MIN_MEASURED_POINTS`] rows.
 pub fn measured_from_csv(
     reader: impl Read,
     path: impl AsRef<Path>,
@@ -178,6 +179,17 @@ pub fn measured_from_csv(
                 field: field("pressure_mpa").into(),
                 value: p,
                 allowed: format!("({floor}, inf) MPa: the loading branch's pressures rise").into(),
+            });
+        }
+        if let Some(&(p0, d0)) = points.last().filter(|&&(_, d0)| d < d0) {
+            return Err(PowderError::OutOfRange {
+                field: field("relative_density").into(),
+                value: d,
+                allowed: format!(
+                    "[{d0}, 1) at {p} MPa: the row before reads {d0} at {p0} MPa, and a \
+                     loading branch densifies as the pressure rises"
+                )
+                .into(),
             });
         }
         points.push((p, d));
@@ -391,6 +403,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("pressure_mpa = 5"), "{e}");
+        // A falling density (the issue's 0.79 at 100 MPa, then 0.75 at 150) names its line.
+        let e = read("pressure_mpa,relative_density\n50,0.70\n100,0.79\n150,0.75\n200,0.85\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("line 4: relative_density = 0.75") && e.contains("0.79 at 100 MPa"),
+            "{e}"
+        );
+        // An equal density is kept (a plateau within the measurement's rounding).
+        assert!(
+            read("pressure_mpa,relative_density\n50,0.7\n100,0.8\n150,0.8\n200,0.85\n").is_ok()
+        );
         let e = read("pressure_mpa,relative_density\n10,x\n")
             .unwrap_err()
             .to_string();
