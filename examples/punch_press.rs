@@ -13,13 +13,18 @@
 //! Writes to `--out` (default `out/punch_press/`):
 //! - `compaction.csv`: one row per recorded step (the `converged` column marks the rows
 //!   recorded with the punch at rest after a hold: those are the converged points);
-//! - `summary.json`: final and maximum values, Heckel and Kawakita fits, elastic recovery,
+//! - `summary.json`: final and maximum values, Heckel and Kawakita fits, the work of compaction
+//!   (`work`: `CompactionWork`), elastic recovery,
 //!   ejection force, counts, wall time, the steps and wall time of each phase (`phases`:
 //!   where a run's time goes, to see what a speed knob can save), and `moving_rows`: the
 //!   rows recorded before a point converged, at D >= 0.55, against the held curve at the
 //!   same density (`MovingRowExcess`);
-//! - `density_vs_pressure.png`, `heckel.png`, `force_vs_displacement.png` (the held points and
-//!   the dwell: rows recorded with the punch moving read the bed's rate-dependent stress);
+//! - `density_vs_pressure.png` (the held points and the fill), `heckel.png` (the held points
+//!   in and outside the fit's window, its line and R2 as the summary prints them),
+//!   `force_vs_displacement.png` (the upper punch's loop: held loading points, dwell and
+//!   unloading, titled with the net and elastic work; beside it the ejection), `ejection.png`;
+//!   rows recorded with the punch moving read the bed's rate-dependent stress and are left
+//!   out of the plots;
 //! - with `--vtk-every N`, `vtk/granules_<step>.vtk` snapshots for ParaView (Glyph by radius).
 
 use std::path::{Path, PathBuf};
@@ -28,11 +33,11 @@ use std::time::Instant;
 
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use rapier_powder::curve::{CompactionCurve, MovingRowExcess};
+use rapier_powder::curve::{CompactionCurve, CompactionWork, MovingRowExcess};
 use rapier_powder::press::{DiametralRow, Phase, Press, PressConfig, PressOutcome, PressRow};
 use rapier_powder::report::fits::{HeckelFit, KawakitaFit};
 use rapier_powder::report::vtk::write_granules_vtk;
-use rapier_powder::report::{LinePlot, Mark, write_csv};
+use rapier_powder::report::{Legend, LinePlot, Mark, write_csv};
 use serde::Serialize;
 
 #[path = "shared/material.rs"]
@@ -79,6 +84,8 @@ struct Summary {
     outcome: PressOutcome,
     heckel: Option<HeckelFit>,
     kawakita: Option<KawakitaFit>,
+    /// The work of compaction: the force-displacement loop's areas (`CompactionWork`).
+    work: Option<CompactionWork>,
     /// Relative density at 100 and 200 MPa on the converged loading curve (interpolated).
     density_at_100_mpa: Option<f64>,
     density_at_200_mpa: Option<f64>,
@@ -182,6 +189,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         outcome,
         heckel,
         kawakita,
+        work: CompactionWork::of_rows(rows),
     };
     write_outputs(&scratch, rows, &summary)?;
     write_tablet_outputs(&scratch, rows, press.diametral_rows())?;
@@ -272,63 +280,173 @@ fn write_outputs(
         "upper punch pressure (MPa)",
         "relative density",
     )
-    // The converged points only: while the punch moves it reads the bed's rate-dependent
-    // stress (rows with `converged = false` in the CSV), which would dwarf the curve.
+    // The held points only: while the punch moves it reads the bed's rate-dependent stress
+    // (rows with `converged = false` in the CSV), which would dwarf the curve.
     .with(
-        "loading, punch at rest after each increment",
-        converged.clone(),
-        Mark::Line,
+        "held points (punch at rest after each increment)",
+        converged,
+        Mark::LineDots,
     )
-    .with("converged points", converged, Mark::Dots)
+    .with(
+        "fill (before the punch touches)",
+        vec![(0.0, summary.outcome.fill_relative_density)],
+        Mark::Dots,
+    )
     .write_png(&out.join("density_vs_pressure.png"))?;
+    heckel_plot(summary.heckel.as_ref(), rows).write_png(&out.join("heckel.png"))?;
+    LinePlot::write_row_png(
+        &force_displacement_plots(rows, summary.work.as_ref()),
+        &out.join("force_vs_displacement.png"),
+    )?;
+    Ok(())
+}
 
-    let heckel_points: Vec<(f64, f64)> = CompactionCurve::from_rows(rows)
-        .below(f64::INFINITY)
+/// The Heckel plot: the held points the fit window holds, the others, and the fit's line
+/// across its window, labelled as the summary prints it.
+fn heckel_plot(fit: Option<&HeckelFit>, rows: &[PressRow]) -> LinePlot {
+    let points: Vec<(f64, f64)> = CompactionCurve::from_rows(rows)
         .points()
         .iter()
         .filter(|h| h.relative_density < 1.0)
         .map(|h| (h.pressure_mpa, (1.0 / (1.0 - h.relative_density)).ln()))
         .collect();
-    let mut heckel_plot = LinePlot::new(
-        "Heckel plot",
+    let plot = LinePlot::new(
+        "Heckel plot of the held points",
         "upper punch pressure (MPa)",
         "ln(1 / (1 - D))",
+    );
+    let Some(h) = fit else {
+        return plot.with("held points", points, Mark::Dots).from_origin();
+    };
+    let (lo, hi) = h.pressure_range_mpa;
+    let (inside, outside): (Vec<_>, Vec<_>) =
+        points.into_iter().partition(|&(p, _)| p >= lo && p <= hi);
+    plot.with(
+        &format!(
+            "held points fitted ({lo:.0}-{hi:.0} MPa, {} points)",
+            h.points
+        ),
+        inside,
+        Mark::Dots,
     )
-    .with("simulation", heckel_points, Mark::Dots);
-    if let Some(h) = &summary.heckel {
-        let (lo, hi) = h.pressure_range_mpa;
-        heckel_plot = heckel_plot.with(
-            &format!(
-                "fit: Py = {:.0} MPa, R2 = {:.3}",
-                h.yield_pressure_mpa, h.r_squared
-            ),
-            vec![(lo, h.k_per_mpa * lo + h.a), (hi, h.k_per_mpa * hi + h.a)],
-            Mark::Line,
-        );
-    }
-    heckel_plot.write_png(&out.join("heckel.png"))?;
+    .with("held points outside the window", outside, Mark::Dots)
+    .with(
+        &format!(
+            "Heckel line: Py = {:.0} MPa, A = {:.3}, R2 = {:.4}",
+            h.yield_pressure_mpa, h.a, h.r_squared
+        ),
+        vec![(lo, h.k_per_mpa * lo + h.a), (hi, h.k_per_mpa * hi + h.a)],
+        Mark::Line,
+    )
+    .from_origin()
+}
 
+/// `force_vs_displacement.png`: the upper punch's loop (held loading points, the dwell, the
+/// unloading), the top of the stroke where the loop opens, and the ejection (the wall's
+/// friction load against the lower punch's travel).
+fn force_displacement_plots(rows: &[PressRow], work: Option<&CompactionWork>) -> [LinePlot; 3] {
     let start = rows
         .iter()
         .find(|r| r.phase == Phase::Compression)
         .map_or(0.0, |r| r.upper_punch_mm);
-    // Rows at rest only (the held points and the dwell): a row recorded with the punch
-    // moving reads the bed's rate-dependent stress, up to several times the held curve at the
-    // same density, and would draw a saw-tooth of transients.
-    let at_rest: Vec<(f64, f64)> = rows
-        .iter()
-        .filter(|r| r.is_held() || r.phase == Phase::Dwell)
-        .map(|r| (start - r.upper_punch_mm, r.upper_force_n))
+    let travel = |r: &PressRow| (start - r.upper_punch_mm, r.upper_force_n);
+    // The held points only on the loading branch: a row recorded with the punch moving reads
+    // the bed's rate-dependent stress, up to several times the held curve at the same
+    // density (summary.json's `moving_rows`).
+    let loading: Vec<(f64, f64)> = std::iter::once((0.0, 0.0))
+        .chain(rows.iter().filter(|r| r.is_held()).map(travel))
         .collect();
-    LinePlot::new(
-        "Upper punch force against displacement, punch at rest",
-        "punch displacement (mm)",
+    let dwell: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.phase == Phase::Dwell)
+        .map(travel)
+        .collect();
+    // The unloading until the punch leaves the compact (its first row at zero force).
+    let mut unloading: Vec<(f64, f64)> = Vec::new();
+    for (x, f) in rows
+        .iter()
+        .rev()
+        .find(|r| r.phase == Phase::Dwell)
+        .into_iter()
+        .chain(rows.iter().filter(|r| r.phase == Phase::Unloading))
+        .map(travel)
+    {
+        unloading.push((x, f));
+        if f <= 0.0 {
+            break;
+        }
+    }
+    // The top of the stroke, where the loop opens: five times the unloading's travel.
+    let top = unloading.first().map_or(0.0, |p| p.0);
+    let recovered = top - unloading.last().map_or(top, |p| p.0);
+    let from = top - (5.0 * recovered).max(0.01 * top);
+    let zoom = |points: &[(f64, f64)]| clip_from(points, from);
+    let title = match work {
+        Some(w) => format!(
+            "Upper punch: net work {:.2} J, elastic {:.2} J ({:.1}%)",
+            w.net_j,
+            w.elastic_j,
+            100.0 * w.elastic_fraction
+        ),
+        None => "Upper punch force against its travel".into(),
+    };
+    let x_label = "upper punch travel from the compression's start (mm)";
+    let compaction = LinePlot::new(&title, x_label, "upper punch force (N)")
+        .with(
+            "loading: held points (punch at rest)",
+            loading.clone(),
+            Mark::LineDots,
+        )
+        .with("dwell (punch held)", dwell.clone(), Mark::LineDots)
+        .with(
+            "unloading (punch rising), to zero force",
+            unloading.clone(),
+            Mark::LineDots,
+        )
+        .from_origin()
+        .legend_at(Legend::UpperLeft);
+    let loop_top = LinePlot::new(
+        "The top of the stroke: dwell and elastic recovery",
+        x_label,
         "upper punch force (N)",
     )
-    .with("held points and dwell", at_rest.clone(), Mark::Line)
-    .with("rows recorded", at_rest, Mark::Dots)
-    .write_png(&out.join("force_vs_displacement.png"))?;
-    Ok(())
+    .with("loading: held points", zoom(&loading), Mark::LineDots)
+    .with("dwell", dwell, Mark::LineDots)
+    .with("unloading", unloading, Mark::LineDots)
+    .legend_at(Legend::UpperLeft);
+    let ejection: Vec<&PressRow> = rows.iter().filter(|r| r.phase == Phase::Ejection).collect();
+    let profile: Vec<(f64, f64)> = ejection
+        .first()
+        .map(|first| {
+            ejection
+                .iter()
+                .map(|r| (r.lower_punch_mm - first.lower_punch_mm, -r.wall_friction_n))
+                .collect()
+        })
+        .unwrap_or_default();
+    let ejection = LinePlot::new(
+        "Ejection: the die wall's friction on the tablet",
+        "lower punch travel (mm)",
+        "ejection force (N)",
+    )
+    .with("wall friction load", profile, Mark::Line)
+    .from_origin();
+    [compaction, loop_top, ejection]
+}
+
+/// The points of a polyline from `x0` on, starting with the point interpolated at `x0`.
+fn clip_from(points: &[(f64, f64)], x0: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    for w in points.windows(2) {
+        let ((xa, fa), (xb, fb)) = (w[0], w[1]);
+        if xa < x0 && xb >= x0 {
+            out.push((x0, fa + (fb - fa) * (x0 - xa) / (xb - xa)));
+        }
+        if xb >= x0 {
+            out.push((xb, fb));
+        }
+    }
+    out
 }
 
 /// The ejection profile (`ejection.png`: the wall's friction load against the lower punch's
@@ -421,6 +539,16 @@ fn print_summary(s: &Summary, out: &Path) {
     );
     if let Some(r) = o.elastic_recovery_percent {
         println!("  in-die elastic recovery      {r:.1} %");
+    }
+    if let Some(w) = &s.work {
+        println!(
+            "  work of compaction           {:.2} J net, {:.2} J elastic ({:.1}% of {:.2} J along the held curve; the punch spent {:.2} J at this rate)",
+            w.net_j,
+            w.elastic_j,
+            100.0 * w.elastic_fraction,
+            w.loading_j,
+            w.loading_recorded_j
+        );
     }
     if let Some(f) = o.residual_radial_wall_force_n {
         println!("  residual radial wall force   {f:.2} N");

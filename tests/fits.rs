@@ -3,7 +3,7 @@
 #![cfg(feature = "report")]
 
 use rapier_powder::report::fits::{
-    heckel_fit, heckel_fit_auto, kawakita_fit, linear_fit, pressure_at_density,
+    HECKEL_MIN_POINTS, heckel_fit, heckel_fit_auto, kawakita_fit, linear_fit, pressure_at_density,
 };
 
 /// Relative difference `|a - b| / |b|`.
@@ -100,6 +100,30 @@ fn heckel_auto_on_a_linear_curve_keeps_the_widest_window() {
     let auto = heckel_fit_auto(&curve).expect("fit");
     assert!(rel(auto.yield_pressure_mpa, 80.0) < 1e-9, "{auto:?}");
     assert_eq!(auto.pressure_range_mpa, (20.0, 200.0));
+}
+
+/// The window reaches the highest held point and holds at least four, on a record of ten held
+/// points whose top two read denser than a Heckel line (the case a three-point window that
+/// stops short of the top fits with R2 1.000 and leaves both above its line).
+#[test]
+fn heckel_auto_keeps_the_top_and_four_points() {
+    let pressures: [f64; 10] = [
+        2.7, 10.5, 21.6, 38.8, 58.4, 84.7, 115.1, 163.1, 199.0, 203.7,
+    ];
+    let curve: Vec<(f64, f64)> = pressures
+        .iter()
+        .map(|&p| {
+            let top: f64 = if p > 180.0 {
+                0.08 * (p - 180.0) / 20.0
+            } else {
+                0.0
+            };
+            (p, 1.0 - (-(p / 120.0 + 0.9 + top)).exp())
+        })
+        .collect();
+    let fit = heckel_fit_auto(&curve).expect("fit");
+    assert_eq!(fit.pressure_range_mpa.1, 203.7, "{fit:?}");
+    assert!(fit.points >= HECKEL_MIN_POINTS, "{fit:?}");
 }
 
 #[test]

@@ -179,24 +179,28 @@ pub fn pressure_at_density(curve: &[(f64, f64)], density: f64, range: (f64, f64)
     Some((fit.slope * density + fit.intercept).exp())
 }
 
+/// The fewest held points a Heckel window holds when the curve has that many.
+pub const HECKEL_MIN_POINTS: usize = 4;
+
 /// Fits the Heckel equation over a pressure window chosen automatically.
 ///
 /// The rule, deterministic for a given curve:
 ///
 /// 1. Keep the points with `P >= 0` and `0 < D < 1`; let `P_max` be their highest pressure.
-/// 2. The candidate windows are `[f_lo P_max, f_hi P_max]` with `f_lo` in
-///    `{0.10, 0.15, ..., 0.50}` and `f_hi` in `{0.60, 0.65, ..., 1.00}`, keeping only those
-///    that cover at least 40% of the pressure span `[0, P_max]` (`f_hi - f_lo >= 0.40`) and
-///    hold at least 3 points with distinct pressures.
-/// 3. Each candidate is fitted with [`heckel_fit`]; the one with the highest `R²` wins. The
-///    candidates are visited from the widest to the narrowest (equal widths: lowest `f_lo`
-///    first), and a later one replaces the best so far only when its `R²` is higher by more
-///    than `1e-12`, so on exactly linear data the widest linear window is kept.
+/// 2. Every window ends at `P_max`: the top of the stroke, where the granules deform
+///    plastically, is what a yield pressure describes, and a line that leaves it out can
+///    pass under the highest points.
+/// 3. The candidate windows start at `f_lo P_max` with `f_lo` in `{0.10, 0.15, ..., 0.60}`
+///    and hold at least [`HECKEL_MIN_POINTS`] points with distinct pressures (3 when the
+///    curve has fewer), so a fit is never a line through a chosen few.
+/// 4. Each candidate is fitted with [`heckel_fit`]; the one with the highest `R²` wins. The
+///    candidates are visited from the widest (lowest `f_lo`) on, and a later one replaces the
+///    best so far only when its `R²` is higher by more than `1e-12`, so on exactly linear data
+///    the widest window is kept.
 ///
 /// The low end excludes the particle-rearrangement region of low pressures, which is not
-/// linear in Heckel coordinates; the high end may drop the last points when the curve bends
-/// near full density. Returns `None` when no candidate window can be fitted (for instance
-/// fewer than 3 usable points, or non-finite data).
+/// linear in Heckel coordinates. Returns `None` when no candidate window can be fitted (for
+/// instance fewer than 3 usable points, or non-finite data).
 pub fn heckel_fit_auto(curve: &[(f64, f64)]) -> Option<HeckelFit> {
     if !curve_is_finite(curve) {
         return None;
@@ -210,24 +214,12 @@ pub fn heckel_fit_auto(curve: &[(f64, f64)]) -> Option<HeckelFit> {
     if p_max <= 0.0 {
         return None;
     }
-    // Window bounds in percent of P_max, widest first, then lowest start first.
-    let mut windows: Vec<(u32, u32)> = (10..=50)
-        .step_by(5)
-        .flat_map(|lo| (60..=100).step_by(5).map(move |hi| (lo, hi)))
-        .filter(|&(lo, hi)| hi - lo >= 40)
-        .collect();
-    windows.sort_by_key(|&(lo, hi)| (std::cmp::Reverse(hi - lo), lo));
-
+    let min_points = HECKEL_MIN_POINTS.min(distinct_pressures(&usable)).max(3);
     let mut best: Option<HeckelFit> = None;
-    for (lo_pct, hi_pct) in windows {
+    for lo_pct in (10..=60).step_by(5) {
         let lo = p_max * f64::from(lo_pct) / 100.0;
-        let hi = p_max * f64::from(hi_pct) / 100.0;
-        let selected: Vec<(f64, f64)> = usable
-            .iter()
-            .copied()
-            .filter(|&(p, _)| p >= lo && p <= hi)
-            .collect();
-        if distinct_pressures(&selected) < 3 {
+        let selected: Vec<(f64, f64)> = usable.iter().copied().filter(|&(p, _)| p >= lo).collect();
+        if distinct_pressures(&selected) < min_points {
             continue;
         }
         let Some(fit) = heckel_of(&selected) else {

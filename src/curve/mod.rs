@@ -22,6 +22,7 @@
 //! | pressure at a relative density, for comparing other rows | [`CompactionCurve::pressure_at_log`] | linear in `ln P` between the two held points of the first segment that spans the density |
 //! | how far the rows recorded with the punch moving are from the held curve | [`MovingRowExcess::of_rows`] | each such row's punch pressure over [`CompactionCurve::pressure_at_log`] at its density |
 //! | the same against another record's curve (a slower loading) | [`MovingRowExcess::against`] | each such row's punch pressure over the other curve's [`CompactionCurve::pressure_at_log`] at its density |
+//! | the work of compaction: the force-displacement loop's areas | [`CompactionWork::of_rows`] | trapezoids along the held loading curve, over every compression row, and over the unloading |
 //!
 //! "First segment that spans" reads the curve as recorded: the held points of one stroke rise
 //! in both pressure and density, and a value crossed twice (a point scattered below its
@@ -37,6 +38,9 @@
 //! ```
 
 pub mod fits;
+mod work;
+
+pub use work::CompactionWork;
 
 use crate::press::PressRow;
 use fits::{HeckelFit, KawakitaFit};

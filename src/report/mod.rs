@@ -39,6 +39,8 @@ pub enum Mark {
     Line,
     /// A dot at each point.
     Dots,
+    /// A polyline with a dot at each point (one legend entry for a curve of measured points).
+    LineDots,
 }
 
 /// One named curve of a plot.
@@ -65,6 +67,21 @@ pub struct LinePlot {
     pub series: Vec<Series>,
     /// Image size in pixels. Defaults to 900 x 600.
     pub size: (u32, u32),
+    /// Both axes reach 0 (a force against displacement starts at the origin). Defaults to
+    /// false: the axes cover the points only.
+    pub from_origin: bool,
+    /// The legend's corner. Defaults to the lower right.
+    pub legend: Legend,
+}
+
+/// The corner a plot's legend sits in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Legend {
+    /// Lower right (a rising curve leaves it free).
+    #[default]
+    LowerRight,
+    /// Upper left (a curve that rises late leaves it free).
+    UpperLeft,
 }
 
 impl LinePlot {
@@ -76,7 +93,21 @@ impl LinePlot {
             y_label: y_label.into(),
             series: Vec::new(),
             size: (900, 600),
+            from_origin: false,
+            legend: Legend::LowerRight,
         }
+    }
+
+    /// The same plot with its legend in `corner`.
+    pub fn legend_at(mut self, corner: Legend) -> LinePlot {
+        self.legend = corner;
+        self
+    }
+
+    /// The same plot with both axes reaching 0.
+    pub fn from_origin(mut self) -> LinePlot {
+        self.from_origin = true;
+        self
     }
 
     /// Adds a curve.
@@ -144,16 +175,33 @@ impl LinePlot {
                 .iter()
                 .copied()
                 .filter(|(x, y)| x.is_finite() && y.is_finite());
-            let drawn = match s.mark {
-                Mark::Line => chart.draw_series(LineSeries::new(points, color.stroke_width(2))),
-                Mark::Dots => chart.draw_series(points.map(|p| Circle::new(p, 3, color.filled()))),
+            let dots = |points: Vec<(f64, f64)>| {
+                points
+                    .into_iter()
+                    .map(move |p| Circle::new(p, 3, color.filled()))
             };
-            drawn
-                .map_err(|e| fail(e.to_string()))?
-                .label(&s.label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-                });
+            let points: Vec<(f64, f64)> = points.collect();
+            let drawn = match s.mark {
+                Mark::Line | Mark::LineDots => {
+                    if s.mark == Mark::LineDots {
+                        chart
+                            .draw_series(dots(points.clone()))
+                            .map_err(|e| fail(e.to_string()))?;
+                    }
+                    chart.draw_series(LineSeries::new(points, color.stroke_width(2)))
+                }
+                Mark::Dots => chart.draw_series(dots(points)),
+            }
+            .map_err(|e| fail(e.to_string()))?;
+            let mark = s.mark;
+            drawn.label(&s.label).legend(move |(x, y)| {
+                let line = (mark != Mark::Dots)
+                    .then(|| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
+                let dot = (mark != Mark::Line).then(|| Circle::new((x + 10, y), 3, color.filled()));
+                EmptyElement::at((0, 0))
+                    + line.map_or_else(|| PathElement::new(vec![], color), |l| l)
+                    + dot.map_or_else(|| Circle::new((x + 10, y), 0, color.filled()), |d| d)
+            });
         }
         if self.series.len() > 1 || self.series.iter().any(|s| !s.label.is_empty()) {
             chart
@@ -161,7 +209,10 @@ impl LinePlot {
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 15))
-                .position(SeriesLabelPosition::LowerRight)
+                .position(match self.legend {
+                    Legend::LowerRight => SeriesLabelPosition::LowerRight,
+                    Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+                })
                 .draw()
                 .map_err(|e| fail(e.to_string()))?;
         }
@@ -172,6 +223,10 @@ impl LinePlot {
     fn ranges(&self) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
         let mut lo = (f64::INFINITY, f64::INFINITY);
         let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+        if self.from_origin {
+            lo = (0.0, 0.0);
+            hi = (0.0, 0.0);
+        }
         for &(x, y) in self.series.iter().flat_map(|s| s.points.iter()) {
             if x.is_finite() && y.is_finite() {
                 lo = (lo.0.min(x), lo.1.min(y));
