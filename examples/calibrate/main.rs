@@ -2,7 +2,7 @@
 //! scene, its hardening parameters moved by Nelder-Mead until the held curve matches.
 //!
 //! ```sh
-//! cargo run --release --example calibrate -- --measured assets/measured/avicel_ph102.csv --out out/calibrate/mcc
+//! cargo run --release --example calibrate -- --measured assets/measured/default_scene_mcc.csv --out out/calibrate
 //! cargo run --release --example calibrate -- --measured FILE.csv --out DIR --fit alpha_min --material assets/materials/dcpd.ron
 //! cargo run --release --example calibrate -- --measured FILE.csv --emit-jobs JOBS   # then run JOBS/manifest.txt
 //! cargo run --release --example calibrate -- --collect JOBS --out DIR                # until it writes the fit

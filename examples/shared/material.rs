@@ -21,8 +21,8 @@ pub struct MaterialSource {
 
 impl MaterialSource {
     /// A warning when the material was fitted on another scene than `scene`: the scenes
-    /// need not read one material alike (docs/calibration.md, "From the calibration scene to
-    /// the press").
+    /// need not read one material alike (docs/calibration.md, "How far a calibration carries
+    /// over to the default scene").
     pub fn scene_warning(&self, scene: &Path) -> Option<String> {
         let fitted = self.fitted_on.as_deref()?;
         let same = Path::new(fitted) == scene
@@ -30,8 +30,8 @@ impl MaterialSource {
         (!same).then(|| {
             format!(
                 "{} was fitted on {fitted}, pressed here on {}: the two scenes need not read one \
-                 material alike (docs/calibration.md, \"From the calibration scene to the \
-                 press\")",
+                 material alike (docs/calibration.md, \"How far a calibration carries over to \
+                 the default scene\")",
                 self.file.display(),
                 scene.display()
             )
