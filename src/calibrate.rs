@@ -206,7 +206,10 @@ pub fn measured_from_csv(
 
 /// The scene of one evaluation: `scene` with each `(parameter, value)` set in its material,
 /// pressed to the measured curve's highest pressure (the last increment aims past it, so the
-/// held points span the measured pressures), validated.
+/// held points span the measured pressures), validated. The phases after the compression
+/// (dwell, unloading, ejection, the diametral test) are off: the fit reads the loading
+/// branch only, so any press scene (the default `assets/punch_press.ron` included) costs
+/// its compression alone.
 pub fn evaluation_scene(
     scene: &PressConfig,
     measured: &CompactionCurve,
@@ -219,6 +222,10 @@ pub fn evaluation_scene(
     if let Some(last) = measured.last() {
         config.compression.target_pressure_mpa = last.pressure_mpa;
     }
+    config.phases.dwell = false;
+    config.phases.unloading = false;
+    config.phases.ejection = false;
+    config.phases.diametral = false;
     config.validate()?;
     Ok(config)
 }

@@ -102,11 +102,11 @@ fn heckel_auto_on_a_linear_curve_keeps_the_widest_window() {
     assert_eq!(auto.pressure_range_mpa, (20.0, 200.0));
 }
 
-/// The window reaches the highest held point and holds at least four, on a record of ten held
-/// points whose top two read denser than a Heckel line (the case a three-point window that
-/// stops short of the top fits with R2 1.000 and leaves both above its line).
+/// The window holds at least four points and half of those above a tenth of the top
+/// pressure, on a record of ten held points whose top two read denser than a Heckel line
+/// (a three-point window below them fits with R2 1.000).
 #[test]
-fn heckel_auto_keeps_the_top_and_four_points() {
+fn heckel_auto_fits_most_of_the_curve() {
     let pressures: [f64; 10] = [
         2.7, 10.5, 21.6, 38.8, 58.4, 84.7, 115.1, 163.1, 199.0, 203.7,
     ];
@@ -122,8 +122,11 @@ fn heckel_auto_keeps_the_top_and_four_points() {
         })
         .collect();
     let fit = heckel_fit_auto(&curve).expect("fit");
-    assert_eq!(fit.pressure_range_mpa.1, 203.7, "{fit:?}");
+    // Seven points at 20.4 MPa or more: four at least.
     assert!(fit.points >= HECKEL_MIN_POINTS, "{fit:?}");
+    // The widest window on the Heckel line: the six points up to 163 MPa, the bent top out.
+    assert_eq!(fit.pressure_range_mpa, (21.6, 163.1), "{fit:?}");
+    assert!((fit.yield_pressure_mpa - 120.0).abs() < 1e-9, "{fit:?}");
 }
 
 #[test]

@@ -186,21 +186,23 @@ pub const HECKEL_MIN_POINTS: usize = 4;
 ///
 /// The rule, deterministic for a given curve:
 ///
-/// 1. Keep the points with `P >= 0` and `0 < D < 1`; let `P_max` be their highest pressure.
-/// 2. Every window ends at `P_max`: the top of the stroke, where the granules deform
-///    plastically, is what a yield pressure describes, and a line that leaves it out can
-///    pass under the highest points.
-/// 3. The candidate windows start at `f_lo P_max` with `f_lo` in `{0.10, 0.15, ..., 0.60}`
-///    and hold at least [`HECKEL_MIN_POINTS`] points with distinct pressures (3 when the
-///    curve has fewer), so a fit is never a line through a chosen few.
-/// 4. Each candidate is fitted with [`heckel_fit`]; the one with the highest `R²` wins. The
-///    candidates are visited from the widest (lowest `f_lo`) on, and a later one replaces the
-///    best so far only when its `R²` is higher by more than `1e-12`, so on exactly linear data
-///    the widest window is kept.
+/// 1. Keep the points with `P >= 0` and `0 < D < 1`; let `P_max` be their highest pressure
+///    and `n` the number of them at `P >= 0.10 P_max`.
+/// 2. The candidate windows are `[f_lo P_max, f_hi P_max]` with `f_lo` in
+///    `{0.10, 0.15, ..., 0.50}` and `f_hi` in `{0.60, 0.65, ..., 1.00}`, keeping only those
+///    that cover at least 40% of the pressure span `[0, P_max]` (`f_hi - f_lo >= 0.40`) and
+///    hold at least `max(4, ceil(n / 2))` points with distinct pressures (all `n` when fewer;
+///    none below 3): a window holds most of the curve, never a chosen few.
+/// 3. Each candidate is fitted with [`heckel_fit`]; the one with the highest `R²` wins. The
+///    candidates are visited from the widest to the narrowest (equal widths: lowest `f_lo`
+///    first), and a later one replaces the best so far only when its `R²` is higher by more
+///    than `1e-12`, so on exactly linear data the widest linear window is kept.
 ///
 /// The low end excludes the particle-rearrangement region of low pressures, which is not
-/// linear in Heckel coordinates. Returns `None` when no candidate window can be fitted (for
-/// instance fewer than 3 usable points, or non-finite data).
+/// linear in Heckel coordinates; the high end may drop the last points when the curve bends
+/// near full density. The press's `heckel.png` marks the points outside the window. Returns
+/// `None` when no candidate window can be fitted (for instance fewer than 3 usable points, or
+/// non-finite data).
 pub fn heckel_fit_auto(curve: &[(f64, f64)]) -> Option<HeckelFit> {
     if !curve_is_finite(curve) {
         return None;
@@ -214,11 +216,30 @@ pub fn heckel_fit_auto(curve: &[(f64, f64)]) -> Option<HeckelFit> {
     if p_max <= 0.0 {
         return None;
     }
-    let min_points = HECKEL_MIN_POINTS.min(distinct_pressures(&usable)).max(3);
+    let above: Vec<(f64, f64)> = usable
+        .iter()
+        .copied()
+        .filter(|&(p, _)| p >= 0.1 * p_max)
+        .collect();
+    let n = distinct_pressures(&above);
+    let min_points = HECKEL_MIN_POINTS.max(n.div_ceil(2)).min(n).max(3);
+    // Window bounds in percent of P_max, widest first, then lowest start first.
+    let mut windows: Vec<(u32, u32)> = (10..=50)
+        .step_by(5)
+        .flat_map(|lo| (60..=100).step_by(5).map(move |hi| (lo, hi)))
+        .filter(|&(lo, hi)| hi - lo >= 40)
+        .collect();
+    windows.sort_by_key(|&(lo, hi)| (std::cmp::Reverse(hi - lo), lo));
+
     let mut best: Option<HeckelFit> = None;
-    for lo_pct in (10..=60).step_by(5) {
+    for (lo_pct, hi_pct) in windows {
         let lo = p_max * f64::from(lo_pct) / 100.0;
-        let selected: Vec<(f64, f64)> = usable.iter().copied().filter(|&(p, _)| p >= lo).collect();
+        let hi = p_max * f64::from(hi_pct) / 100.0;
+        let selected: Vec<(f64, f64)> = usable
+            .iter()
+            .copied()
+            .filter(|&(p, _)| p >= lo && p <= hi)
+            .collect();
         if distinct_pressures(&selected) < min_points {
             continue;
         }
