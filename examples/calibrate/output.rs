@@ -270,4 +270,10 @@ pub fn print(summary: &Summary, out: &Path) {
     );
     println!("  wall time        {:.1} s", summary.wall_time_s);
     println!("  results in {}", out.display());
+    println!(
+        "  press it with    cargo run --release --example punch_press -- --material {} \
+         (another scene than {} reads it differently: docs/calibration.md)",
+        out.join("material.ron").display(),
+        summary.scene_file
+    );
 }
