@@ -40,7 +40,7 @@ impl MaterialSource {
 }
 
 /// Replaces `config`'s material with the one in `file` (validated as the scene is) and returns
-/// where it came from.
+/// where it came from; a file that cannot be read or is refused leaves `config` unchanged.
 pub fn apply_material(
     config: &mut PressConfig,
     file: &Path,
@@ -54,10 +54,12 @@ pub fn apply_material(
         .map(|l| l.trim_start_matches('/').trim())
         .collect();
     let header = header.join(" ");
-    config.material = material;
-    config
-        .validate()
+    // Validated on a copy: a refused file leaves the scene as it was.
+    let mut with = config.clone();
+    with.material = material;
+    with.validate()
         .map_err(|e| format!("--material {}: {e}", file.display()))?;
+    *config = with;
     Ok(MaterialSource {
         file: file.to_path_buf(),
         fitted_on: fitted_on(&header),
