@@ -80,7 +80,8 @@ fn the_layer_densifies_under_the_track_and_not_beside_it() {
         "beside the track: relative density moved by {d_beside:.4}"
     );
     // The roller carried its load: the layer's mean reaction over the drive within 35% of
-    // the 30 N/mm line load (measured 36.0 N/mm: the bow wave it pushes adds to the load).
+    // the 30 N/mm line load (measured 36.0 N/mm from the solver's impulses: the bow wave it
+    // pushes adds to the load).
     let q = o.summary.scene.line_load_n_per_mm;
     let carried = o.summary.roller_mean_reaction_n_per_mm;
     assert!(
@@ -242,4 +243,27 @@ fn bad_arguments_are_errors_and_write_nothing() {
         );
         assert!(!out.exists(), "{flag} {value} wrote {}", out.display());
     }
+}
+
+/// The default tray (`roller --quiet`, 1,364 granules, some 25 s): the layer's mean reaction
+/// over the drive, read from the solver's impulses, within 10% of the 30 N/mm line load
+/// (measured 31.8 N/mm). The contact springs read 15 times that: parry reports some
+/// cylinder-cuboid contacts millimetres deep (docs/roller.md).
+#[test]
+fn the_default_tray_carries_its_line_load() {
+    let out = out_dir("roller_default");
+    let args = app::Args::try_parse_from([
+        "roller",
+        "--quiet",
+        "--out",
+        out.to_str().expect("a UTF-8 path"),
+    ])
+    .expect("valid arguments");
+    let o = app::run(&args).expect("the default run succeeds");
+    let q = o.summary.scene.line_load_n_per_mm;
+    let carried = o.summary.roller_mean_reaction_n_per_mm;
+    assert!(
+        (carried - q).abs() < 0.1 * q,
+        "carried {carried:.1} N/mm of {q}"
+    );
 }

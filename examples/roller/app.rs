@@ -146,8 +146,9 @@ pub struct Summary {
     /// How far the roller sank below where it was placed on the layer, mm (largest over the
     /// drive).
     pub roller_sink_mm: f64,
-    /// The mean physical line load the layer carried over the drive, N/mm (the load at
-    /// equilibrium: the scene's line load).
+    /// The mean physical line load the layer carried over the drive, N/mm, from the solver's
+    /// impulses on the roller (the load at equilibrium: the scene's line load). The contact
+    /// springs would read the cylinder-cuboid contacts parry reports millimetres deep.
     pub roller_mean_reaction_n_per_mm: f64,
     /// Under the track (cells wholly under the roller's length, within its travel).
     pub under: Change,

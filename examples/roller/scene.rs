@@ -596,7 +596,7 @@ impl Roller {
             self.drive(target, speed);
             self.advance()?;
             let (_, c) = self.roller.expect("placed");
-            let reaction = self.powder.force_on(c)[1] / n.force_scale;
+            let reaction = self.powder.impulse_force_on(c)[1] / n.force_scale;
             self.roll_reaction.0 += reaction;
             self.roll_reaction.1 += 1;
             self.rolled_to_m = self.rolled_to_m.max(self.roller_centre()[0]);
@@ -686,10 +686,13 @@ impl Roller {
         })
     }
 
-    /// The physical line load the roller carries from the layer now, N/mm.
+    /// The physical line load the roller carries from the layer now, N/mm (the solver's
+    /// impulses, as `Summary::roller_mean_reaction_n_per_mm`).
     pub fn roller_reaction_n_per_mm(&self) -> f64 {
         self.roller.map_or(0.0, |(_, c)| {
-            self.powder.force_on(c)[1] / self.numerics.force_scale / self.scene.roller_length_mm
+            self.powder.impulse_force_on(c)[1]
+                / self.numerics.force_scale
+                / self.scene.roller_length_mm
         })
     }
 
