@@ -195,12 +195,17 @@ impl LinePlot {
             .map_err(|e| fail(e.to_string()))?;
             let mark = s.mark;
             drawn.label(&s.label).legend(move |(x, y)| {
-                let line = (mark != Mark::Dots)
-                    .then(|| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
-                let dot = (mark != Mark::Line).then(|| Circle::new((x + 10, y), 3, color.filled()));
+                // A line for a curve, a dot for points, both for a curve of points (an
+                // empty path or a zero-radius dot where one is left out).
+                let line = if mark == Mark::Dots {
+                    vec![]
+                } else {
+                    vec![(x, y), (x + 20, y)]
+                };
+                let dot = if mark == Mark::Line { 0 } else { 3 };
                 EmptyElement::at((0, 0))
-                    + line.map_or_else(|| PathElement::new(vec![], color), |l| l)
-                    + dot.map_or_else(|| Circle::new((x + 10, y), 0, color.filled()), |d| d)
+                    + PathElement::new(line, color.stroke_width(3))
+                    + Circle::new((x + 10, y), dot, color.filled())
             });
         }
         if self.series.len() > 1 || self.series.iter().any(|s| !s.label.is_empty()) {
