@@ -626,10 +626,23 @@ fn the_example_refuses_bad_command_lines_and_writes_nothing() {
             "0".as_ref(),
         ],
     );
+    // Refused with the counts the scene scales to: the fewest (found by bisection on
+    // validation) is well above 0, and the message says what the scaled scene failed on.
+    let fewest = |e: &str| -> usize {
+        e.split("allowed [")
+            .nth(1)
+            .and_then(|rest| rest.split(',').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no allowed range in {e}"))
+    };
     assert!(
-        e.contains("granules.count = 0 is out of range: allowed [1, 1000000]"),
+        e.contains("--granules 0: granules.count (the scene scaled to it")
+            && e.contains("= 0 is out of range")
+            && e.contains(", 1000000] for this scene")
+            && e.contains("fails on granules.count = 0"),
         "{e}"
     );
+    assert!(fewest(&e) > 100, "{e}");
     let e = run_failing(
         &dir,
         &[
@@ -640,13 +653,14 @@ fn the_example_refuses_bad_command_lines_and_writes_nothing() {
         ],
     );
     // Five granules scale the bore below the granules' size: refused, naming the flag, the
-    // field and its range.
+    // count's range for this scene and the field the scaled scene fails on.
     assert!(
-        e.contains("--granules 5: the scene scaled to 5 granules")
-            && e.contains("granules.mean_radius_mm")
-            && e.contains("is out of range"),
+        e.contains("--granules 5: granules.count")
+            && e.contains("= 5 is out of range")
+            && e.contains("fails on granules.mean_radius_mm"),
         "{e}"
     );
+    assert!(fewest(&e) > 5, "{e}");
     // --vtk-every 0 would never write a snapshot.
     let e = run_failing(
         &dir,

@@ -64,6 +64,7 @@
 //! | `f_ij` from every contact partner | walls and punches read the same way, with `m_eff` the granule's mass | one reading for every contact |
 //! | Young's modulus `Y` | the numerical modulus `s Y` ([`CouplingConfig::force_scale`]) | see "Stiffness scale" below |
 //! | the law fed the pressure of the step | the coupled update above; [`CouplingConfig::return_mapping`] `false` feeds the measured pressure | the shrink relieves the contacts within the step |
+//! | `r` in `4 pi r^2 Y`: the particle's radius | the law's radius `r0 (alpha_min / alpha)^beta`, which the collider holds within [`CouplingConfig::resize_tolerance`], not the radius of the granule's volume `r0 (alpha_min / alpha)^(1/3)` | the contacts press on the collider's surface, and the Love-Weber mean stress of the bed is `Y phi <p>` with `phi` the colliders' volume fraction only when `p` uses their radius (docs/coupling.md, "Which radius the pressure uses"); with `beta > 1/3` it reads `(alpha / alpha_min)^(2 beta - 2/3)` times the volume radius's pressure: 1.57 at alpha 0.9 for `alpha_min` 0.5 and the default `beta` 0.717, and a material calibrated through the press carries it |
 //! | no statement on how a particle's size follows `alpha` | effective radius `r0 (alpha_min / alpha)^beta` ([`RadiusMapping`]), mass fixed | rigid balls shrinking by volume jam near a solid fraction of 0.55-0.64; [`RadiusMapping::Jammed`] lets the bed reach full density |
 //!
 //! # Stiffness scale
