@@ -120,18 +120,9 @@ fn run(args: &Args) -> Result<(), String> {
     let mut base = PressConfig::from_ron_file(&args.config)
         .map_err(|e| format!("--config {}: {e}", args.config.display()))?;
     if let Some(file) = &args.material {
-        let source = apply_material(&mut base, file).map_err(|e| e.to_string())?;
-        eprintln!(
-            "material {}{}",
-            file.display(),
-            source
-                .fitted_on
-                .as_ref()
-                .map_or(String::new(), |scene| format!(" (fitted on {scene})"))
-        );
-        if let Some(warning) = source.scene_warning(&args.config) {
-            eprintln!("warning: {warning}");
-        }
+        apply_material(&mut base, file)
+            .map_err(|e| e.to_string())?
+            .announce(&args.config);
     }
     // The compaction curve is the study's subject: bonds off (pending while the bed is
     // pressed, they leave it within 0.5% in D, docs/tablet.md), and no tablet phases.

@@ -130,11 +130,8 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             .scaled_to(n)
             .map_err(|e| format!("--granules {n}: {e}"))?;
     }
-    if let Some(warning) = material
-        .as_ref()
-        .and_then(|m| m.scene_warning(&args.config))
-    {
-        eprintln!("punch_press: warning: {warning}");
+    if let Some(m) = &material {
+        m.announce(&args.config);
     }
     if args.vtk_every == Some(0) {
         return Err("--vtk-every must be at least 1".into());
@@ -494,13 +491,7 @@ fn print_summary(s: &Summary, out: &Path) {
         s.granules, s.steps, s.wall_time_s
     );
     if let Some(m) = &s.material {
-        println!(
-            "  material                     {}{}",
-            m.file.display(),
-            m.fitted_on
-                .as_ref()
-                .map_or(String::new(), |scene| format!(" (fitted on {scene})"))
-        );
+        println!("  material                     {}", m.describe());
     }
     if o.compression_budget_spent {
         println!(

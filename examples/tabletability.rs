@@ -148,18 +148,7 @@ fn main() -> ExitCode {
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut base = PressConfig::from_ron_file(&args.config)?;
     if let Some(file) = &args.material {
-        let source = apply_material(&mut base, file)?;
-        eprintln!(
-            "material {}{}",
-            file.display(),
-            source
-                .fitted_on
-                .as_ref()
-                .map_or(String::new(), |scene| format!(" (fitted on {scene})"))
-        );
-        if let Some(warning) = source.scene_warning(&args.config) {
-            eprintln!("warning: {warning}");
-        }
+        apply_material(&mut base, file)?.announce(&args.config);
     }
     if let Some(n) = args.granules {
         base = base

@@ -40,6 +40,22 @@ pub enum PowderError {
         value: f64,
     },
 
+    /// A granule whose update input is not finite: its collider's position, or the force or
+    /// stiffness its contacts sum to (a body, a contact or an integration parameter went
+    /// NaN or infinite). The update changed nothing.
+    #[error(
+        "collider {collider:?} (index, generation): its {quantity} = {value} is not finite; \
+         the update changed nothing"
+    )]
+    NonFiniteGranule {
+        /// The granule collider's (index, generation).
+        collider: (u32, u32),
+        /// What is not finite (`centre`, `contact force`, `contact stiffness`).
+        quantity: &'static str,
+        /// The value read.
+        value: f64,
+    },
+
     /// A collider handle that is not in the collider set.
     #[error("collider {collider:?} (index, generation) is not in the collider set")]
     UnknownCollider {

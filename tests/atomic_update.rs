@@ -204,3 +204,94 @@ fn failed_update_changes_nothing(parallel_threshold: usize) {
     assert_eq!(g1.alpha, 0.5, "{label}: the fragile ball never compacted");
     assert_eq!(g1.contact_force, 0.0, "{label}");
 }
+
+/// Bad input to an update is an error that changes nothing: a time step that is zero or NaN
+/// (it would skip the law without a word), a granule centre that is NaN (read through
+/// `max(0, overlap)` it would be a silent zero), a contact stiffness that is NaN (a NaN
+/// contact frequency). Each error names what is wrong; the next good update goes through.
+#[test]
+fn bad_input_to_an_update_is_an_error_that_changes_nothing() {
+    let mut w = common::world(1e-3, 200.0, 9.81);
+    common::tube(&mut w, 1.02 * R, 8.0 * R);
+    let config = CouplingConfig {
+        force_scale: 1e-5,
+        ..common::jammed_coupling()
+    };
+    let mut powder = PowderPipeline::new(Settings::default(), config).unwrap();
+    let soft = powder.add_material(Material::default()).unwrap();
+    let mut column = Vec::new();
+    for k in 0..3 {
+        let (_, c) = common::ball(&mut w, R, [0.0, R * (1.0 + 2.0 * k as Real), 0.0]);
+        powder
+            .add_granule(c, soft, &mut w.colliders, &mut w.bodies)
+            .unwrap();
+        column.push(c);
+    }
+    for _ in 0..15 {
+        common::step(&mut w, &mut powder);
+    }
+    assert!(
+        powder.granule(0).unwrap().alpha > 0.5,
+        "the column compacts"
+    );
+    w.step();
+    let before = snapshot(&powder, &w);
+
+    let dt = w.integration_parameters.dt;
+    w.integration_parameters.dt = 0.0;
+    let e = powder.update_world(&mut w).unwrap_err();
+    assert!(
+        matches!(&e, PowderError::OutOfRange { field, .. } if field == "integration_parameters.dt"),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("(0, inf) s"), "{e}");
+    assert_eq!(snapshot(&powder, &w), before, "dt 0");
+    w.integration_parameters.dt = Real::NAN;
+    let e = powder.update_world(&mut w).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            PowderError::NonFinite {
+                quantity: "integration_parameters.dt",
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert_eq!(snapshot(&powder, &w), before, "dt NaN");
+    w.integration_parameters.dt = dt;
+
+    // The top ball's collider at a NaN position.
+    let top = column[2];
+    let kept = *w.colliders[top].position();
+    w.colliders[top].set_translation(Vector::new(Real::NAN, 5.0 * R, 0.0));
+    let e = powder.update_world(&mut w).unwrap_err();
+    match &e {
+        PowderError::NonFiniteGranule {
+            collider, quantity, ..
+        } => {
+            assert_eq!(*collider, top.into_raw_parts());
+            assert_eq!(*quantity, "centre");
+        }
+        other => panic!("expected a non-finite centre, got {other:?}"),
+    }
+    assert!(e.to_string().contains("is not finite"), "{e}");
+    assert_eq!(snapshot(&powder, &w), before, "a NaN centre");
+    w.colliders[top].set_position(kept);
+
+    // A NaN contact frequency: every spring reads NaN.
+    let softness = w.integration_parameters.contact_softness;
+    w.integration_parameters.contact_softness.natural_frequency = Real::NAN;
+    let e = powder.update_world(&mut w).unwrap_err();
+    assert!(
+        matches!(e, PowderError::NonFiniteGranule { quantity, .. } if quantity.starts_with("contact")),
+        "{e:?}"
+    );
+    assert_eq!(snapshot(&powder, &w), before, "a NaN contact stiffness");
+    w.integration_parameters.contact_softness = softness;
+
+    powder
+        .update_world(&mut w)
+        .expect("the good update goes through");
+    assert_ne!(snapshot(&powder, &w), before, "and steps the granules");
+}

@@ -41,6 +41,14 @@ fn a_calibrated_material_replaces_the_scenes_and_names_its_scene() {
         source.fitted_on.as_deref(),
         Some("assets/calibration_scene.ron")
     );
+    assert_eq!(
+        source.describe(),
+        format!(
+            "{} (fitted on assets/calibration_scene.ron)",
+            file.display()
+        )
+    );
+    source.announce(Path::new("assets/punch_press.ron"));
     assert!(
         source.header.contains("compressibility 500.0000"),
         "{}",
@@ -66,6 +74,7 @@ fn a_material_without_a_header_or_out_of_range_is_read_or_refused() {
     let mut config = PressConfig::default();
     let source = apply_material(&mut config, &file).unwrap();
     assert_eq!(source.fitted_on, None);
+    assert_eq!(source.describe(), file.display().to_string());
     assert_eq!(
         source.scene_warning(Path::new("assets/punch_press.ron")),
         None

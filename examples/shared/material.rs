@@ -20,6 +20,23 @@ pub struct MaterialSource {
 }
 
 impl MaterialSource {
+    /// `FILE (fitted on SCENE)`, or the file alone when its header names no scene.
+    pub fn describe(&self) -> String {
+        match &self.fitted_on {
+            Some(scene) => format!("{} (fitted on {scene})", self.file.display()),
+            None => self.file.display().to_string(),
+        }
+    }
+
+    /// Says on stderr which material a study presses, and warns when it was fitted on
+    /// another scene than `scene` (the studies' progress goes to stderr too).
+    pub fn announce(&self, scene: &Path) {
+        eprintln!("material {}", self.describe());
+        if let Some(warning) = self.scene_warning(scene) {
+            eprintln!("warning: {warning}");
+        }
+    }
+
     /// A warning when the material was fitted on another scene than `scene`: the scenes
     /// need not read one material alike (docs/calibration.md, "How far a calibration carries
     /// over to the default scene").

@@ -398,10 +398,14 @@ impl PowderPipeline {
     /// every granule, rescale the colliders that changed.
     ///
     /// Atomic: the gather and the law write into scratch storage, committed only once every
-    /// granule's law has stepped. On an error (a law fed a non-finite pressure, see
-    /// [`GranuleState::step`]) every granule's state, force sums and radius, the colliders,
-    /// the boundary forces and the last report are as before the call, and granules whose
-    /// collider was removed are still to be dropped.
+    /// granule's law has stepped. On an error every granule's state, force sums and radius,
+    /// the colliders, the boundary forces and the last report are as before the call, and
+    /// granules whose collider was removed are still to be dropped. The errors of bad input:
+    /// a time step `dt` that is not positive and finite ([`PowderError::NonFinite`],
+    /// [`PowderError::OutOfRange`]); a granule whose centre, contact force or contact
+    /// stiffness is not finite ([`PowderError::NonFiniteGranule`], naming its collider: a NaN
+    /// read through `max(0, ...)` would be a silent zero); a law fed a non-finite pressure
+    /// ([`GranuleState::step`]).
     pub fn update(&mut self, sets: RapierSets<'_>) -> Result<StepReport, PowderError> {
         let RapierSets {
             bodies,
@@ -411,6 +415,22 @@ impl PowderPipeline {
             impulse_joints,
         } = sets;
         let start = Instant::now();
+        // The law integrates over the step: a step that is not positive and finite would
+        // skip it (or poison it) without a word.
+        let dt = params.dt as f64;
+        if !dt.is_finite() {
+            return Err(PowderError::NonFinite {
+                quantity: "integration_parameters.dt",
+                value: dt,
+            });
+        }
+        if dt <= 0.0 {
+            return Err(PowderError::OutOfRange {
+                field: "integration_parameters.dt".into(),
+                value: dt,
+                allowed: "(0, inf) s: the law integrates each granule over the step".into(),
+            });
+        }
         let bonding = self.bond_strength.iter().any(Option::is_some) || self.bonds.len() > 0;
         let mut joints = match impulse_joints {
             None if bonding => return Err(PowderError::BondsNeedJoints),
@@ -419,7 +439,7 @@ impl PowderPipeline {
         self.resolve_force_scale(params)?;
         // One pass over the granule colliders: the refresh also finds removed ones, which
         // are dropped once the update has committed (a removed granule's law is not run).
-        let all_present = self.refresh_reach(colliders);
+        let all_present = self.refresh_reach(colliders)?;
         let refreshed = Instant::now();
         let GatherOutput {
             boundary,
@@ -468,8 +488,7 @@ impl PowderPipeline {
             self.bond_step = step;
         }
         let gathered = Instant::now();
-        let dt = params.dt as f64;
-        let law_runs = !self.frozen && dt > 0.0;
+        let law_runs = !self.frozen;
         if law_runs {
             self.run_law(dt, (!all_present).then_some(&*colliders), bonding)?;
         }
@@ -620,8 +639,9 @@ impl PowderPipeline {
     /// Step 1: each granule's centre, the step's motion and its reach (see
     /// [`contact_forces`]'s skip test), into the next step's buffers, which it sizes for the
     /// granules. One pass over the granule colliders in registration order. Returns whether
-    /// every granule's collider is still in the set.
-    fn refresh_reach(&mut self, colliders: &ColliderSet) -> bool {
+    /// every granule's collider is still in the set, or the first granule whose centre is not
+    /// finite (a NaN position reads as no overlap: nothing downstream would notice).
+    fn refresh_reach(&mut self, colliders: &ColliderSet) -> Result<bool, PowderError> {
         let n = self.handles.len();
         let next = &mut self.next;
         next.sphere.resize(n, GranuleSphere::UNKNOWN);
@@ -641,6 +661,13 @@ impl PowderPipeline {
                 continue;
             };
             let c = co.position().translation.to_array();
+            if let Some(&x) = c.iter().find(|x| !x.is_finite()) {
+                return Err(PowderError::NonFiniteGranule {
+                    collider: self.handles[i].into_raw_parts(),
+                    quantity: "centre",
+                    value: x as f64,
+                });
+            }
             let old = self.sphere[i].centre;
             let moved =
                 ((c[0] - old[0]).powi(2) + (c[1] - old[1]).powi(2) + (c[2] - old[2]).powi(2))
@@ -660,7 +687,7 @@ impl PowderPipeline {
                 mass: self.mass[i],
             };
         }
-        all_present
+        Ok(all_present)
     }
 
     /// Makes the next step's buffers the pipeline's own (the stepped laws too when
@@ -709,6 +736,18 @@ impl PowderPipeline {
                 return Ok(());
             }
             let entry = &materials[material_of[i] as usize];
+            for (quantity, value) in [
+                ("contact force", sums[i].force),
+                ("contact stiffness", sums[i].stiffness),
+            ] {
+                if !value.is_finite() {
+                    return Err(PowderError::NonFiniteGranule {
+                        collider: handles[i].into_raw_parts(),
+                        quantity,
+                        value,
+                    });
+                }
+            }
             let granule = ContactLoad {
                 force: sums[i].force,
                 stiffness: sums[i].stiffness,

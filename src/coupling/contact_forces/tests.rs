@@ -44,7 +44,7 @@ fn skipping_pairs_apart_changes_no_sum() {
         }
         world.step();
         p.drop_removed(&world.colliders);
-        assert!(p.refresh_reach(&world.colliders));
+        assert!(p.refresh_reach(&world.colliders).unwrap());
         let mut sa = vec![ContactSum::default(); p.len()];
         let mut sb = sa.clone();
         let (mut scratch, mut ball_scratch) = (Vec::new(), Vec::new());
