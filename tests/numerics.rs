@@ -314,3 +314,75 @@ fn bad_requests_name_their_field() {
         common::assert_out_of_range_error(&e, field, value, allowed);
     }
 }
+
+/// The README's own scene with a +-10% spread of radii: the request's radius is the bed's
+/// mean, the automatic force scale is the request's, and `numerics::check` finds nothing.
+/// The scale then stays while granules are added or removed, until asked for again.
+#[test]
+fn a_polydisperse_bed_gets_the_requests_scale_and_an_empty_check() {
+    let r = 0.3e-3;
+    let mcc = Material::from_ron_file("assets/materials/exponential/mcc.ron").unwrap();
+    // Eight balls from 0.9 r to 1.1 r, mean r.
+    let radii: Vec<f64> = (0..8).map(|k| r * (0.9 + 0.2 * k as f64 / 7.0)).collect();
+    let mean = radii.iter().sum::<f64>() / radii.len() as f64;
+    let request = NumericsRequest {
+        radius_m: mean,
+        material: mcc,
+        max_pressure_pa: 200e6,
+        strain_rate_per_s: 20.0,
+        ..NumericsRequest::default()
+    };
+    let numbers = request.derive().unwrap();
+    let mut world = numbers.world(9.81);
+    let settings = Settings::from_fix_command(
+        "use_hardening exponential elastic_dilation yes alpha_relaxation_time 0 \
+         pressure_avg_time 0",
+    )
+    .unwrap();
+    let mut powder = PowderPipeline::new(settings, CouplingConfig::default()).unwrap();
+    let material = powder.add_material(mcc).unwrap();
+    let mut balls = Vec::new();
+    for (k, &ri) in radii.iter().enumerate() {
+        let (x, z) = ((k % 4) as f64 * 2.5 * r, (k / 4) as f64 * 2.5 * r);
+        let body = RigidBodyBuilder::dynamic().translation(Vector::new(
+            x as Real,
+            (1.2 * r) as Real,
+            z as Real,
+        ));
+        let (_, ball) = world.insert(body, ColliderBuilder::ball(ri as Real));
+        powder
+            .add_granule(ball, material, &mut world.colliders, &mut world.bodies)
+            .unwrap();
+        balls.push(ball);
+    }
+    let s = powder
+        .resolve_force_scale(&world.integration_parameters)
+        .unwrap();
+    assert!(
+        (s / numbers.force_scale - 1.0).abs() < 1e-6,
+        "{s} against {}",
+        numbers.force_scale
+    );
+    let findings = numerics::check(&request, &world.integration_parameters, s).unwrap();
+    assert!(findings.is_empty(), "{findings:?}");
+
+    // A ninth, twice as large: the scale stays (it is the first resolve's)...
+    let body = RigidBodyBuilder::dynamic().translation(Vector::new(0.0, (5.0 * r) as Real, 0.0));
+    let (_, big) = world.insert(body, ColliderBuilder::ball((2.0 * r) as Real));
+    powder
+        .add_granule(big, material, &mut world.colliders, &mut world.bodies)
+        .unwrap();
+    world.step();
+    powder.update_world(&mut world).unwrap();
+    assert_eq!(powder.force_scale(), s);
+    world.remove_collider(balls[0]);
+    world.step();
+    powder.update_world(&mut world).unwrap();
+    assert_eq!(powder.force_scale(), s);
+    // ...until asked for again: the mean radius is now larger, and so is the scale (s ~ r^2).
+    powder.rederive_force_scale();
+    let again = powder
+        .resolve_force_scale(&world.integration_parameters)
+        .unwrap();
+    assert!(again > 1.1 * s, "{again} against {s}");
+}

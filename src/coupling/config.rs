@@ -159,11 +159,20 @@ impl CouplingConfig {
 
 impl PowderPipeline {
     /// With the automatic force scale ([`CouplingConfig::force_scale`] 0 at construction),
-    /// derives it now from the registered granules and the contact frequency of `params`
+    /// derives it from the registered granules and the contact frequency of `params`
     /// (`contact_softness.natural_frequency`), and returns it; with a given scale, returns
     /// that. Every update does this first; call it after registering the granules to read the
     /// scale before the first step (to scale gravity or an actuator's force). With no granule
     /// registered the scale is left as it was (0 before any).
+    ///
+    /// The rule is [`numerics::force_scale`](crate::numerics::force_scale) for the granule of
+    /// the registered granules' mean radius (their radius at registration; for a non-ball the
+    /// equal-volume one), mean `alpha_min rho_s` and mean modulus, at
+    /// [`DEFAULT_OVERLAP_BOUND`]: a `NumericsRequest` whose `radius_m` is the bed's mean
+    /// radius derives the same scale. It is derived once, at the first call with granules,
+    /// and kept while granules are added or removed (a scale that moved would change what
+    /// every contact force stands for mid-run); a new contact frequency derives it again, as
+    /// does [`PowderPipeline::rederive_force_scale`].
     ///
     /// Errors: a contact frequency that is not > 0 while granules are registered.
     pub fn resolve_force_scale(
@@ -182,18 +191,27 @@ impl PowderPipeline {
         if self.auto_scale_at_hz == Some(f) {
             return Ok(self.config.force_scale);
         }
-        let (mut radius, mut mass, mut modulus) = (0.0, 0.0, 0.0);
+        // The granule of the mean radius (at registration), of the granules' mean
+        // `alpha_min rho_s` and modulus: the one a `NumericsRequest` of that radius describes.
+        let (mut radius, mut density, mut modulus) = (0.0, 0.0, 0.0);
         for i in 0..self.handles.len() {
+            let m = &self.materials[self.material_of[i] as usize].material;
             radius += self.r0[i];
-            mass += self.mass[i];
-            modulus += self.materials[self.material_of[i] as usize]
-                .material
-                .youngs_modulus;
+            density += m.alpha_min * m.solid_density;
+            modulus += m.youngs_modulus;
         }
         let n = self.handles.len() as f64;
-        self.config.force_scale =
-            force_scale_of(radius / n, mass / n, modulus / n, f, DEFAULT_OVERLAP_BOUND);
+        let r = radius / n;
+        let mass = density / n * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        self.config.force_scale = force_scale_of(r, mass, modulus / n, f, DEFAULT_OVERLAP_BOUND);
         self.auto_scale_at_hz = Some(f);
         Ok(self.config.force_scale)
+    }
+
+    /// Forgets the automatic force scale: the next update (or
+    /// [`PowderPipeline::resolve_force_scale`]) derives it again from the granules registered
+    /// then. Nothing with a given scale.
+    pub fn rederive_force_scale(&mut self) {
+        self.auto_scale_at_hz = None;
     }
 }

@@ -160,8 +160,8 @@ pub struct PowderPipeline {
     config: CouplingConfig,
     /// Whether `config.force_scale` is derived at each update (it was 0 at construction).
     auto_force_scale: bool,
-    /// The contact frequency (Hz) the automatic scale was last derived at, `None` once the
-    /// granule set changes: the derivation sums over every granule, so it runs only then.
+    /// The contact frequency (Hz) the automatic scale was last derived at; `None` before the
+    /// first derivation and after [`PowderPipeline::rederive_force_scale`].
     auto_scale_at_hz: Option<f64>,
     materials: Vec<MaterialEntry>,
     frozen: bool,
@@ -339,7 +339,6 @@ impl PowderPipeline {
         let i = self.handles.len();
         self.index.insert(collider, i);
         self.handles.push(collider);
-        self.auto_scale_at_hz = None;
         self.material_of.push(material.0 as u32);
         self.state.push(GranuleState::new(&entry.material));
         self.shape.push(kind);
@@ -389,7 +388,6 @@ impl PowderPipeline {
         retain(&mut self.motion, &keep);
         retain(&mut self.bond_strength, &keep);
         self.index.rebuild(&self.handles);
-        self.auto_scale_at_hz = None;
         self.dropped_total += dropped;
         dropped
     }
