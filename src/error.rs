@@ -63,9 +63,12 @@ pub enum PowderError {
         collider: (u32, u32),
     },
 
-    /// A granule collider must be attached to a rigid body (its mass moves with it).
+    /// A granule collider must be attached to a rigid body (its mass moves with it): at
+    /// registration, and at every update (a body removed without its colliders).
     #[error(
-        "collider {collider:?} (index, generation) has no parent rigid body; granules need one"
+        "collider {collider:?} (index, generation) has no parent rigid body; granules need \
+         one (a body removed without its colliders leaves them standalone: remove the collider \
+         too, and the next update drops the granule)"
     )]
     NoParentBody {
         /// The handle's (index, generation).

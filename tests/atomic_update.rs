@@ -208,7 +208,8 @@ fn failed_update_changes_nothing(parallel_threshold: usize) {
 /// Bad input to an update is an error that changes nothing: a time step that is zero or NaN
 /// (it would skip the law without a word), a granule centre that is NaN (read through
 /// `max(0, overlap)` it would be a silent zero), a contact stiffness that is NaN (a NaN
-/// contact frequency). Each error names what is wrong; the next good update goes through.
+/// contact frequency), a granule whose body was removed without its collider. Each error
+/// names what is wrong; the next good update goes through.
 #[test]
 fn bad_input_to_an_update_is_an_error_that_changes_nothing() {
     let mut w = common::world(1e-3, 200.0, 9.81);
@@ -294,4 +295,22 @@ fn bad_input_to_an_update_is_an_error_that_changes_nothing() {
         .update_world(&mut w)
         .expect("the good update goes through");
     assert_ne!(snapshot(&powder, &w), before, "and steps the granules");
+
+    // The top ball's body removed without its collider: the collider stays, standalone.
+    let body = w.colliders[top].parent().unwrap();
+    w.remove_body_with_colliders(body, false);
+    w.step();
+    let kept = snapshot(&powder, &w);
+    let e = powder.update_world(&mut w).unwrap_err();
+    assert!(
+        matches!(e, PowderError::NoParentBody { collider } if collider == top.into_raw_parts()),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("remove the collider too"), "{e}");
+    assert_eq!(snapshot(&powder, &w), kept, "a granule without its body");
+    // Removing the collider too: the next update drops the granule.
+    w.remove_collider(top);
+    w.step();
+    let report = powder.update_world(&mut w).unwrap();
+    assert_eq!((report.granules, report.dropped), (2, 1));
 }

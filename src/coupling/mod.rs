@@ -400,8 +400,9 @@ impl PowderPipeline {
     /// the colliders, the boundary forces and the last report are as before the call, and
     /// granules whose collider was removed are still to be dropped. The errors of bad input:
     /// a time step `dt` that is not positive and finite ([`PowderError::NonFinite`],
-    /// [`PowderError::OutOfRange`]); a granule whose centre, contact force or contact
-    /// stiffness is not finite ([`PowderError::NonFiniteGranule`], naming its collider: a NaN
+    /// [`PowderError::OutOfRange`]); a granule whose body was removed without its collider
+    /// ([`PowderError::NoParentBody`]: remove the collider too, and the next update drops
+    /// the granule); a granule whose centre, contact force or contact stiffness is not finite ([`PowderError::NonFiniteGranule`], naming its collider: a NaN
     /// read through `max(0, ...)` would be a silent zero); a law fed a non-finite pressure
     /// ([`GranuleState::step`]).
     pub fn update(&mut self, sets: RapierSets<'_>) -> Result<StepReport, PowderError> {
@@ -637,8 +638,9 @@ impl PowderPipeline {
     /// Step 1: each granule's centre, the step's motion and its reach (see
     /// [`contact_forces`]'s skip test), into the next step's buffers, which it sizes for the
     /// granules. One pass over the granule colliders in registration order. Returns whether
-    /// every granule's collider is still in the set, or the first granule whose centre is not
-    /// finite (a NaN position reads as no overlap: nothing downstream would notice).
+    /// every granule's collider is still in the set, or the first granule whose collider has
+    /// lost its body or whose centre is not finite (a NaN position reads as no overlap:
+    /// nothing downstream would notice).
     fn refresh_reach(&mut self, colliders: &ColliderSet) -> Result<bool, PowderError> {
         let n = self.handles.len();
         let next = &mut self.next;
@@ -658,6 +660,13 @@ impl PowderPipeline {
                 next.motion[i] = Real::INFINITY;
                 continue;
             };
+            // A body removed without its colliders leaves them standalone: such a granule
+            // would compact as a fixed collider with no mass to move.
+            if co.parent().is_none() {
+                return Err(PowderError::NoParentBody {
+                    collider: self.handles[i].into_raw_parts(),
+                });
+            }
             let c = co.position().translation.to_array();
             if let Some(&x) = c.iter().find(|x| !x.is_finite()) {
                 return Err(PowderError::NonFiniteGranule {
