@@ -65,9 +65,6 @@ pub mod error;
 pub mod law;
 pub mod numerics;
 pub mod press;
-/// The old path of [`coupling::contact_forces`].
-#[doc(hidden)]
-pub use coupling::contact_forces as pressure;
 #[cfg(feature = "report")]
 pub mod report;
 mod rng;
