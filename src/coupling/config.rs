@@ -95,7 +95,7 @@ pub struct CouplingConfig {
     /// over the step (spring and dashpot). Defaults to [`LawForce::Spring`] (rate
     /// independent, as the law is).
     pub law_force: LawForce,
-    /// Solve the coupled update (return mapping, [`ContactLoad`](crate::law::ContactLoad));
+    /// Solve the coupled update (return mapping, [`ContactLoad`](super::ContactLoad));
     /// off gives the explicit scheme (the law fed the pressure measured before the shrink),
     /// for comparison. Defaults to true.
     pub return_mapping: bool,

@@ -23,11 +23,12 @@
 //! | [`contact_forces`] | step 2, the gather: contact manifolds in, per-granule force sums out |
 //! | [`bonds`] | bonds between compacted granules (Rapier impulse joints): read after the gather, their tension into the law, formed, set and broken at the commit |
 //! | `config.rs` | [`CouplingConfig`], [`RadiusMapping`], [`MaterialId`] |
+//! | `return_mapping.rs` | step 3's maths: [`ContactLoad`], the pressure the contacts carry after the shrink |
 //! | `rescale.rs` | step 5: [`effective_radius`] and the rescaled shapes |
 //! | `report.rs`, `queries.rs` | [`StepReport`], [`GranuleInfo`], [`Totals`] and the queries |
 //!
-//! Step 3's maths, [`ContactLoad`], is pure `f64` and lives beside the law
-//! ([`crate::law`]).
+//! Step 3's maths, [`ContactLoad`] (`return_mapping.rs`), is pure `f64` on the law's public
+//! API ([`crate::law`]): the coupling's own, so the law knows nothing of contacts.
 //!
 //! The pressure is read *after* the step because only then do the contacts hold the impulses
 //! the solver applied over that step (`ContactData::impulse`, summed over substeps).
@@ -84,6 +85,7 @@ mod handle_index;
 mod queries;
 mod report;
 mod rescale;
+mod return_mapping;
 
 use std::time::Instant;
 
@@ -106,7 +108,6 @@ use contact_forces::{
 use handle_index::HandleIndex;
 use rescale::ShapeKind;
 
-pub use crate::law::ContactLoad;
 pub use bonds::{
     BOND_COMPACTING_RATE, BOND_JOINT_TAG, BOND_SETTLE_S, BondBreak, BondCounts, BondInfo,
 };
@@ -114,6 +115,7 @@ pub use config::{CouplingConfig, DEFAULT_PHI_JAM, MaterialId, RadiusMapping};
 pub use contact_forces::{BoundaryForce, LawForce};
 pub use report::{GranuleInfo, OverlapWarning, StepReport, Totals, UpdateTimings};
 pub use rescale::effective_radius;
+pub use return_mapping::ContactLoad;
 
 /// The Rapier sets one update reads and writes.
 pub struct RapierSets<'a> {

@@ -75,9 +75,9 @@
 //! validated material every state stays finite and `alpha` stays in `[alpha_min, 1]`.
 //!
 //! Inside a bed the pressure is not given: a granule's own shrink relieves its contacts
-//! within the step. [`ContactLoad`] solves for the pressure that the contacts carry after
-//! the increment and the law together agree on (a return mapping onto the yield state), and
-//! the update above is then stepped with it.
+//! within the step. The coupling's [`ContactLoad`](crate::coupling::ContactLoad) solves for
+//! the pressure that the contacts carry after the increment and the law together agree on (a
+//! return mapping onto the yield state), and the update above is then stepped with it.
 //!
 //! # Defaults
 //!
@@ -120,10 +120,6 @@
 //!
 //! How the coupling reads the contact forces departs from the page as well; those
 //! departures are tabulated in [`crate::coupling`].
-
-mod return_mapping;
-
-pub use return_mapping::ContactLoad;
 
 use crate::config::{Hardening, Material, Settings};
 use crate::error::PowderError;

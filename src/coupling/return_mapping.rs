@@ -1,6 +1,6 @@
 //! The coupled update of one granule (return mapping), in pure `f64` maths.
 
-use super::{GranuleState, LawParams};
+use crate::law::{GranuleState, LawParams};
 
 /// One granule's contact situation, as the coupled update sees it, and the return mapping
 /// that finds the pressure consistent with the law.
