@@ -1,7 +1,7 @@
 //! What the powder plugin costs next to Rapier's own step, and what resizing costs Rapier.
 //!
 //! Scene: the bed of `benches/common`: `scene::BoxBed` (frictionless square die, kinematic
-//! punch, 1 cm balls) in `scene::compaction_world(5e-4, 400.0, 0.0, 0.02)` (length unit: the
+//! punch, 1 cm balls) in `numerics::compaction_world(5e-4, 400.0, 0.0, 0.02)` (length unit: the
 //! granule diameter). The punch starts just above the top layer and presses at 0.002 radius per step; the weightless
 //! bed's layers start 0.05 radius apart, and once these gaps are closed and the load reaches
 //! the floor (about 25 steps a layer), 20 more steps are taken; only then is anything timed,

@@ -45,7 +45,7 @@
 //! | setting | value | effect on ordinary bodies |
 //! |---|---|---|
 //! | `dt`, `num_solver_iterations` | `dt`, 4 | their motion is integrated at the granules' small step |
-//! | `contact_softness`, `static_contact_softness` | `f`, `2 f`, damping ratio 1 ([`crate::scene::set_contact_frequency`]) | their contacts are the same stiff springs: they overlap little and ring at kHz |
+//! | `contact_softness`, `static_contact_softness` | `f`, `2 f`, damping ratio 1 ([`set_contact_frequency`]) | their contacts are the same stiff springs: they overlap little and ring at kHz |
 //! | `normalized_max_corrective_velocity` | the cap above | deep penetrations (a body dropped into another) are pushed apart faster |
 //! | `length_unit` | `2 r` | prediction distance (`0.02 L`), slop and recycling distance shrink to the granules' scale: a body that moves more than the prediction distance in a step meets its contacts late, overlapping them, unless CCD catches it |
 //! | gravity | `s g` ([`Numerics::world`]) | a weight in simulated units |
@@ -92,10 +92,10 @@ use std::fmt;
 use std::ops::Bound::{Excluded, Included, Unbounded};
 
 use crate::config::{Material, in_range, non_negative, positive};
-use crate::coupling::CouplingConfig;
 use crate::error::PowderError;
 use crate::rapier::math::Real;
-use crate::rapier::prelude::{IntegrationParameters, PhysicsWorld};
+use crate::rapier::math::Vector;
+use crate::rapier::prelude::{IntegrationParameters, PhysicsWorld, SpringCoefficients};
 
 /// The overlap bound `Pi = s Y r / k` of the press and of the coupling's automatic force
 /// scale: a contact carrying `Y r^2` overlaps by 5% of the radius, which keeps the default
@@ -142,7 +142,7 @@ pub const DEFAULT_STRAIN_RATE_PER_S: f64 = 20.0;
 pub const MAX_DT_S: f64 = 1e-3;
 
 /// The smallest corrective-velocity cap, normalised by the length unit (Rapier's
-/// `normalized_max_corrective_velocity`): 1000, which [`crate::scene::compaction_world`] and
+/// `normalized_max_corrective_velocity`): 1000, which [`compaction_world`] and
 /// the press set (Rapier's default of 3 lets loaded contacts creep).
 pub const NORMALIZED_MAX_CORRECTIVE_VELOCITY: f64 = 1000.0;
 
@@ -377,13 +377,13 @@ pub struct Numerics {
 
 impl Numerics {
     /// Sets these numbers in a world's parameters: `dt`, the substeps, the contact springs
-    /// ([`crate::scene::set_contact_frequency`]), the corrective-velocity cap and the length
+    /// ([`set_contact_frequency`]), the corrective-velocity cap and the length
     /// unit. Gravity is the world's, not a parameter: scale it with
     /// [`simulated_gravity`](Self::simulated_gravity).
     pub fn apply(&self, params: &mut IntegrationParameters) {
         params.dt = self.dt_s as Real;
         params.num_solver_iterations = self.substeps;
-        crate::scene::set_contact_frequency(
+        set_contact_frequency(
             params,
             self.contact_frequency_hz,
             self.contact_damping_ratio,
@@ -392,11 +392,11 @@ impl Numerics {
         params.length_unit = self.length_unit_m as Real;
     }
 
-    /// A world with these numbers ([`crate::scene::compaction_world`], then
+    /// A world with these numbers ([`compaction_world`], then
     /// [`apply`](Self::apply)) and the physical gravity `gravity_m_per_s2` along -y, scaled by
     /// `s` (the world's gravity is `s g`).
     pub fn world(&self, gravity_m_per_s2: f64) -> PhysicsWorld {
-        let mut world = crate::scene::compaction_world(
+        let mut world = compaction_world(
             self.dt_s as Real,
             self.contact_frequency_hz as Real,
             self.simulated_gravity(gravity_m_per_s2) as Real,
@@ -404,16 +404,6 @@ impl Numerics {
         );
         self.apply(&mut world.integration_parameters);
         world
-    }
-
-    /// The coupling's default knobs with this force scale pinned (the default's automatic
-    /// scale comes out the same for granules of the request's radius, up to the radius's
-    /// rounding to Rapier's `Real`).
-    pub fn coupling(&self) -> CouplingConfig {
-        CouplingConfig {
-            force_scale: self.force_scale,
-            ..CouplingConfig::default()
-        }
     }
 
     /// A physical force, N, as the simulated force to apply: `s F`.
@@ -610,4 +600,45 @@ pub fn check(
         });
     }
     Ok(findings)
+}
+
+/// A world tuned for compaction: contact springs of `frequency_hz` with damping ratio 1
+/// (twice the frequency against fixed bodies, [`set_contact_frequency`]), the corrective-velocity
+/// cap raised to [`NORMALIZED_MAX_CORRECTIVE_VELOCITY`]
+/// (1000; Rapier's default lets loaded contacts creep), gravity `gravity_m_per_s2` along -y
+/// (simulated: `s g` for a physical `g`), and Rapier's `length_unit` set to `length_unit_m`
+/// (use the granule diameter: Rapier's prediction distance, slop and recycling distance scale
+/// with it, and at the default 1 m a centimetre granule would carry predictive contacts two
+/// radii away). [`Numerics::world`] derives every number
+/// from the granules.
+pub fn compaction_world(
+    dt_s: Real,
+    frequency_hz: Real,
+    gravity_m_per_s2: Real,
+    length_unit_m: Real,
+) -> PhysicsWorld {
+    let mut w = PhysicsWorld {
+        gravity: Vector::new(0.0, -gravity_m_per_s2, 0.0),
+        ..PhysicsWorld::default()
+    };
+    w.integration_parameters.dt = dt_s;
+    set_contact_frequency(
+        &mut w.integration_parameters,
+        frequency_hz as f64,
+        CONTACT_DAMPING_RATIO,
+    );
+    w.integration_parameters.normalized_max_corrective_velocity =
+        NORMALIZED_MAX_CORRECTIVE_VELOCITY as Real;
+    w.integration_parameters.length_unit = length_unit_m;
+    w
+}
+
+/// Rapier's contact softness, the one place the crate sets it: springs of natural frequency
+/// `hz` with `damping_ratio` for contacts between dynamic bodies, and of `2 hz` against fixed
+/// and kinematic ones (walls, dies, punches), whose side of the contact does not move. The
+/// springs are world-wide: ordinary bodies' contacts get them too.
+pub fn set_contact_frequency(params: &mut IntegrationParameters, hz: f64, damping_ratio: f64) {
+    params.contact_softness = SpringCoefficients::new(hz as Real, damping_ratio as Real);
+    params.static_contact_softness =
+        SpringCoefficients::new(2.0 * hz as Real, damping_ratio as Real);
 }

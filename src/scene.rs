@@ -8,7 +8,6 @@ use crate::rapier::prelude::*;
 
 use crate::coupling::{MaterialId, PowderPipeline};
 use crate::error::PowderError;
-use crate::numerics;
 use crate::rng::Lcg;
 
 /// A square die bed: `n_side x n_side x layers` balls of radius `radius_m`.
@@ -161,45 +160,4 @@ impl BoxBed {
             half_width: half,
         })
     }
-}
-
-/// A world tuned for compaction: contact springs of `frequency_hz` with damping ratio 1
-/// (twice the frequency against fixed bodies, [`set_contact_frequency`]), the corrective-velocity
-/// cap raised to [`NORMALIZED_MAX_CORRECTIVE_VELOCITY`](crate::numerics::NORMALIZED_MAX_CORRECTIVE_VELOCITY)
-/// (1000; Rapier's default lets loaded contacts creep), gravity `gravity_m_per_s2` along -y
-/// (simulated: `s g` for a physical `g`), and Rapier's `length_unit` set to `length_unit_m`
-/// (use the granule diameter: Rapier's prediction distance, slop and recycling distance scale
-/// with it, and at the default 1 m a centimetre granule would carry predictive contacts two
-/// radii away). [`Numerics::world`](crate::numerics::Numerics::world) derives every number
-/// from the granules.
-pub fn compaction_world(
-    dt_s: Real,
-    frequency_hz: Real,
-    gravity_m_per_s2: Real,
-    length_unit_m: Real,
-) -> PhysicsWorld {
-    let mut w = PhysicsWorld {
-        gravity: Vector::new(0.0, -gravity_m_per_s2, 0.0),
-        ..PhysicsWorld::default()
-    };
-    w.integration_parameters.dt = dt_s;
-    set_contact_frequency(
-        &mut w.integration_parameters,
-        frequency_hz as f64,
-        numerics::CONTACT_DAMPING_RATIO,
-    );
-    w.integration_parameters.normalized_max_corrective_velocity =
-        numerics::NORMALIZED_MAX_CORRECTIVE_VELOCITY as Real;
-    w.integration_parameters.length_unit = length_unit_m;
-    w
-}
-
-/// Rapier's contact softness, the one place the crate sets it: springs of natural frequency
-/// `hz` with `damping_ratio` for contacts between dynamic bodies, and of `2 hz` against fixed
-/// and kinematic ones (walls, dies, punches), whose side of the contact does not move. The
-/// springs are world-wide: ordinary bodies' contacts get them too.
-pub fn set_contact_frequency(params: &mut IntegrationParameters, hz: f64, damping_ratio: f64) {
-    params.contact_softness = SpringCoefficients::new(hz as Real, damping_ratio as Real);
-    params.static_contact_softness =
-        SpringCoefficients::new(2.0 * hz as Real, damping_ratio as Real);
 }

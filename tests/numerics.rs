@@ -194,10 +194,10 @@ fn the_automatic_force_scale_follows_the_world() {
     assert_eq!(powder.to_simulated_force(2.0), 2.0 * s);
     assert_eq!(powder.simulated_gravity(9.81), 9.81 * s);
     // Twice the frequency, four times the spring: four times the scale.
-    rapier_powder::scene::set_contact_frequency(&mut w.integration_parameters, 800.0, 1.0);
+    rapier_powder::numerics::set_contact_frequency(&mut w.integration_parameters, 800.0, 1.0);
     common::step(&mut w, &mut powder);
     assert!((powder.force_scale() / s - 4.0).abs() < 1e-9);
-    rapier_powder::scene::set_contact_frequency(&mut w.integration_parameters, 0.0, 1.0);
+    rapier_powder::numerics::set_contact_frequency(&mut w.integration_parameters, 0.0, 1.0);
     let e = powder.update_world(&mut w).unwrap_err();
     assert!(e.to_string().contains("natural_frequency"), "{e}");
     // A given scale is kept whatever the world.

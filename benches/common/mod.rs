@@ -2,7 +2,7 @@
 //! more powder pipelines on the same granules, and the command-line switches.
 //!
 //! The bed is `scene::BoxBed` (frictionless square die, kinematic punch, 1 cm balls) in
-//! `scene::compaction_world(5e-4, 400.0, 0.0, length_unit)`. The punch starts just above the
+//! `numerics::compaction_world(5e-4, 400.0, 0.0, length_unit)`. The punch starts just above the
 //! top layer and presses at 0.002 radius per step; the weightless bed's layers start 0.05
 //! radius apart, so the bed carries load only once these gaps are closed (about 25 steps a
 //! layer).
@@ -13,8 +13,9 @@
 use std::time::{Duration, Instant};
 
 use criterion::Criterion;
+use rapier_powder::numerics::compaction_world;
 use rapier_powder::rapier::prelude::*;
-use rapier_powder::scene::{BoxBed, BoxBedHandles, compaction_world};
+use rapier_powder::scene::{BoxBed, BoxBedHandles};
 use rapier_powder::{CouplingConfig, Material, PowderPipeline, Settings};
 
 /// Granule radius, m.

@@ -374,7 +374,7 @@ impl Roller {
         };
         let mut powder = PowderPipeline::new(settings, coupling)?;
         let mcc = powder.add_material(material)?;
-        let mut world = rapier_powder::scene::compaction_world(
+        let mut world = rapier_powder::numerics::compaction_world(
             SETTLE_DT_S as Real,
             SETTLE_FREQUENCY_HZ as Real,
             G as Real,
@@ -559,7 +559,7 @@ impl Roller {
         let n = self.numerics;
         let ip = &mut self.world.integration_parameters;
         ip.dt = n.dt_s as Real;
-        rapier_powder::scene::set_contact_frequency(ip, n.contact_frequency_hz, 1.0);
+        rapier_powder::numerics::set_contact_frequency(ip, n.contact_frequency_hz, 1.0);
         self.world.gravity = Vector::new(0.0, -(G * n.force_scale) as Real, 0.0);
         for &c in self.powder.colliders() {
             if let Some(b) = self.world.colliders[c].parent() {

@@ -6,7 +6,7 @@ use super::PowderPipeline;
 use super::contact_forces::LawForce;
 use crate::config::{non_negative, out_of_range, positive};
 use crate::error::PowderError;
-use crate::numerics::{DEFAULT_OVERLAP_BOUND, MAX_OVERLAP, force_scale_of};
+use crate::numerics::{DEFAULT_OVERLAP_BOUND, MAX_OVERLAP, Numerics, force_scale_of};
 use crate::rapier::prelude::IntegrationParameters;
 
 /// The default radius mapping's jamming fraction, [`RadiusMapping::Jammed`]'s `phi_jam`: 0.45,
@@ -213,5 +213,17 @@ impl PowderPipeline {
     /// then. Nothing with a given scale.
     pub fn rederive_force_scale(&mut self) {
         self.auto_scale_at_hz = None;
+    }
+}
+
+impl Numerics {
+    /// The coupling's default knobs with this force scale pinned (the default's automatic
+    /// scale comes out the same for granules of the request's radius, up to the radius's
+    /// rounding to Rapier's `Real`). Defined with the coupling, which builds on the numbers.
+    pub fn coupling(&self) -> CouplingConfig {
+        CouplingConfig {
+            force_scale: self.force_scale,
+            ..CouplingConfig::default()
+        }
     }
 }

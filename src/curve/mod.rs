@@ -2,7 +2,7 @@
 //! off them.
 //!
 //! A held point is a row recorded with the upper punch at rest after a hold
-//! ([`PressRow::is_held`]: `converged` in [`crate::press::Phase::Compression`]): the
+//! ([`PressRow::is_held`](crate::press::PressRow::is_held): `converged` in [`crate::press::Phase::Compression`]): the
 //! contacts' dashpots are idle and the bed has shed most of the stress it carries while the
 //! punch moves. It is the record's own check, not the material's quasi-static curve: on the
 //! way to a stop the granules yield under that stress, and the hold relaxes the bed beneath
@@ -42,7 +42,6 @@ mod work;
 
 pub use work::CompactionWork;
 
-use crate::press::PressRow;
 use fits::{HeckelFit, KawakitaFit};
 
 /// One held point: the punch pressure and the compact's relative density with the punch at
@@ -62,20 +61,6 @@ pub struct CompactionCurve {
 }
 
 impl CompactionCurve {
-    /// The held points of a press record ([`PressRow::is_held`]), in the order recorded.
-    pub fn from_rows(rows: &[PressRow]) -> CompactionCurve {
-        CompactionCurve {
-            points: rows
-                .iter()
-                .filter(|r| r.is_held())
-                .map(|r| HeldPoint {
-                    pressure_mpa: r.punch_pressure_mpa,
-                    relative_density: r.relative_density,
-                })
-                .collect(),
-        }
-    }
-
     /// A curve from `(pressure MPa, relative density)` pairs, in the order given.
     pub fn from_points(points: impl IntoIterator<Item = (f64, f64)>) -> CompactionCurve {
         CompactionCurve {
@@ -210,57 +195,6 @@ pub struct MovingRowExcess {
     pub min_ratio: f64,
     /// Rows whose ratio is more than 10% from 1.
     pub beyond_10_percent: usize,
-}
-
-impl MovingRowExcess {
-    /// The compression rows with `converged = false` and a relative density of at least
-    /// `min_density`, against the held curve of the same record; `None` when no row can be
-    /// compared (fewer than two held points, or none of the rows within their densities).
-    pub fn of_rows(rows: &[PressRow], min_density: f64) -> Option<MovingRowExcess> {
-        MovingRowExcess::against(rows, &CompactionCurve::from_rows(rows), min_density)
-    }
-
-    /// The same rows against another record's curve, `reference` (a slower loading of the same
-    /// scene, say): each row's punch pressure over `reference`'s at the row's density. `None`
-    /// when no row lies within `reference`'s held densities.
-    pub fn against(
-        rows: &[PressRow],
-        reference: &CompactionCurve,
-        min_density: f64,
-    ) -> Option<MovingRowExcess> {
-        let mut ratios = Vec::new();
-        let mut outside = 0;
-        for r in rows.iter().filter(|r| {
-            r.phase == crate::press::Phase::Compression
-                && !r.converged
-                && r.relative_density >= min_density
-        }) {
-            match reference.pressure_at_log(r.relative_density) {
-                Some(held) => ratios.push((r.punch_pressure_mpa / held, r.relative_density)),
-                None => outside += 1,
-            }
-        }
-        if ratios.is_empty() {
-            return None;
-        }
-        ratios.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let n = ratios.len();
-        let median_ratio = if n % 2 == 1 {
-            ratios[n / 2].0
-        } else {
-            0.5 * (ratios[n / 2 - 1].0 + ratios[n / 2].0)
-        };
-        Some(MovingRowExcess {
-            min_density,
-            rows: n,
-            outside,
-            median_ratio,
-            max_ratio: ratios[n - 1].0,
-            max_at_density: ratios[n - 1].1,
-            min_ratio: ratios[0].0,
-            beyond_10_percent: ratios.iter().filter(|r| (r.0 - 1.0).abs() > 0.1).count(),
-        })
-    }
 }
 
 /// `y` at `x`, linear on the first segment of `points` (pairs `(x, y)`) with `x0 <= x <= x1`

@@ -183,7 +183,7 @@ fn fill_world(config: &PressConfig) -> PhysicsWorld {
     ip.length_unit = (2e-3 * config.granules.mean_radius_mm) as Real;
     ip.num_solver_iterations = n.substeps;
     ip.num_internal_pgs_iterations = n.pgs_iterations;
-    crate::scene::set_contact_frequency(
+    crate::numerics::set_contact_frequency(
         ip,
         n.fill_contact_frequency_hz
             .unwrap_or(n.contact_frequency_hz),

@@ -74,11 +74,15 @@
 //! | `scaling.rs` | the radii, the force scale, the studies' scalings |
 //! | `build.rs` | the die, the punches, the placement of the fill, [`Press::new`] |
 //! | `phases.rs` | [`Press::run`], one function per phase |
-//! | `record.rs` | [`Phase`], [`PressRow`], [`PressOutcome`], the measurements |
+//! | `record.rs` | [`Phase`], [`PressRow`], [`PressOutcome`] |
+//! | `measure.rs` | the measurements of a step: heights, density, punch and wall forces, overlaps |
+//! | `analysis.rs` | a record read as a curve: [`CompactionCurve::from_rows`](crate::curve::CompactionCurve::from_rows), the moving rows, the work of compaction |
 //! | `tablet.rs` | the ejected tablet: rest, out-of-die size, the diametral test, [`TabletOutcome`] |
 
+mod analysis;
 mod build;
 mod config;
+mod measure;
 mod phases;
 mod record;
 mod scaling;

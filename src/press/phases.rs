@@ -150,7 +150,7 @@ impl Press {
         self.world.gravity = Vector::new(0.0, (-9.81 * self.scale) as Real, 0.0);
         let n = self.config.numerics;
         self.world.integration_parameters.dt = n.dt_s as Real;
-        crate::scene::set_contact_frequency(
+        crate::numerics::set_contact_frequency(
             &mut self.world.integration_parameters,
             n.contact_frequency_hz,
             n.contact_damping_ratio,

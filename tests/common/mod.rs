@@ -13,7 +13,7 @@ pub use rapier_powder::scene::{
 
 /// The compaction world at the tests' scale: balls of 1 cm radius, so a 2 cm length unit.
 pub fn world(dt: Real, frequency_hz: Real, gravity: Real) -> PhysicsWorld {
-    rapier_powder::scene::compaction_world(dt, frequency_hz, gravity, 0.02)
+    rapier_powder::numerics::compaction_world(dt, frequency_hz, gravity, 0.02)
 }
 
 /// The coupling the compaction tests share: forces scaled by 1e-4, the jammed radius mapping.

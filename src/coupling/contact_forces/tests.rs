@@ -2,7 +2,8 @@
 
 use super::*;
 use crate::coupling::{CouplingConfig, PowderPipeline, RadiusMapping};
-use crate::scene::{BoxBed, compaction_world};
+use crate::numerics::compaction_world;
+use crate::scene::BoxBed;
 use crate::{Material, Settings};
 
 /// The gather's skip test (ball pairs provably apart are not read) never changes what
