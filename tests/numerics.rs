@@ -10,6 +10,28 @@ use rapier_powder::rapier::prelude::*;
 use rapier_powder::scene::BoxBed;
 use rapier_powder::{CouplingConfig, Material, PowderPipeline, Settings};
 
+/// The README's own scene from `request`: its numbers, a world of them (gravity `s g`), a
+/// pipeline with `CouplingConfig::default()` and the request's material registered.
+fn own_scene(
+    request: &NumericsRequest,
+) -> (
+    numerics::Numerics,
+    PhysicsWorld,
+    PowderPipeline,
+    rapier_powder::MaterialId,
+) {
+    let numbers = request.derive().unwrap();
+    let world = numbers.world(9.81);
+    let settings = Settings::from_fix_command(
+        "use_hardening exponential elastic_dilation yes alpha_relaxation_time 0 \
+         pressure_avg_time 0",
+    )
+    .unwrap();
+    let mut powder = PowderPipeline::new(settings, CouplingConfig::default()).unwrap();
+    let material = powder.add_material(request.material).unwrap();
+    (numbers, world, powder, material)
+}
+
 /// The request that describes the default press: its mean radius, material, target pressure
 /// and strain rate.
 fn press_request(press: &PressConfig) -> NumericsRequest {
@@ -92,15 +114,7 @@ fn a_scene_of_your_own_compacts_within_the_overlap_bound() {
         max_pressure_pa: 100e6,
         ..NumericsRequest::default()
     };
-    let numbers = request.derive().unwrap();
-    let mut world = numbers.world(9.81);
-    let settings = Settings::from_fix_command(
-        "use_hardening exponential elastic_dilation yes alpha_relaxation_time 0 \
-         pressure_avg_time 0",
-    )
-    .unwrap();
-    let mut powder = PowderPipeline::new(settings, CouplingConfig::default()).unwrap();
-    let material = powder.add_material(mcc).unwrap();
+    let (numbers, mut world, mut powder, material) = own_scene(&request);
     let bed = BoxBed {
         n_side: 3,
         layers: 3,
@@ -332,15 +346,7 @@ fn a_polydisperse_bed_gets_the_requests_scale_and_an_empty_check() {
         strain_rate_per_s: 20.0,
         ..NumericsRequest::default()
     };
-    let numbers = request.derive().unwrap();
-    let mut world = numbers.world(9.81);
-    let settings = Settings::from_fix_command(
-        "use_hardening exponential elastic_dilation yes alpha_relaxation_time 0 \
-         pressure_avg_time 0",
-    )
-    .unwrap();
-    let mut powder = PowderPipeline::new(settings, CouplingConfig::default()).unwrap();
-    let material = powder.add_material(mcc).unwrap();
+    let (numbers, mut world, mut powder, material) = own_scene(&request);
     let mut balls = Vec::new();
     for (k, &ri) in radii.iter().enumerate() {
         let (x, z) = ((k % 4) as f64 * 2.5 * r, (k / 4) as f64 * 2.5 * r);
