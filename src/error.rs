@@ -56,6 +56,19 @@ pub enum PowderError {
         value: f64,
     },
 
+    /// An update that follows the last one with no Rapier step between them: the collider's
+    /// contacts are still those of its radius before the last update's resize. Call
+    /// `update` (or `update_world`) once after every step.
+    #[error(
+        "collider {collider:?} (index, generation): its contacts are those of the radius before \
+         the last update's resize, so the world was not stepped since: update once after \
+         every step (the update changed nothing)"
+    )]
+    NotStepped {
+        /// A granule collider the last update resized.
+        collider: (u32, u32),
+    },
+
     /// A collider handle that is not in the collider set.
     #[error("collider {collider:?} (index, generation) is not in the collider set")]
     UnknownCollider {

@@ -314,3 +314,42 @@ fn bad_input_to_an_update_is_an_error_that_changes_nothing() {
     let report = powder.update_world(&mut w).unwrap();
     assert_eq!((report.granules, report.dropped), (2, 1));
 }
+
+/// A second update with no Rapier step since the last is refused (the wall contacts would be
+/// read from the points of the radii before the last resize, and the granules compact
+/// twice), and changes nothing; `step_world` steps and updates in one call.
+#[test]
+fn an_update_without_a_step_is_refused() {
+    let mut w = common::world(1e-3, 200.0, 9.81);
+    common::tube(&mut w, 1.02 * R, 8.0 * R);
+    let config = CouplingConfig {
+        force_scale: 1e-5,
+        ..common::jammed_coupling()
+    };
+    let mut powder = PowderPipeline::new(Settings::default(), config).unwrap();
+    let soft = powder.add_material(Material::default()).unwrap();
+    for k in 0..3 {
+        let (_, c) = common::ball(&mut w, R, [0.0, R * (1.0 + 2.0 * k as Real), 0.0]);
+        powder
+            .add_granule(c, soft, &mut w.colliders, &mut w.bodies)
+            .unwrap();
+    }
+    let mut refused = 0;
+    for step in 0..15 {
+        let report = powder.step_world(&mut w).unwrap();
+        let before = snapshot(&powder, &w);
+        match powder.update_world(&mut w) {
+            Err(PowderError::NotStepped { .. }) => refused += 1,
+            Err(e) => panic!("step {step}: {e}"),
+            Ok(_) => assert_eq!(report.resized, 0, "step {step}: a resize went unnoticed"),
+        }
+        assert_eq!(
+            snapshot(&powder, &w),
+            before,
+            "step {step}: the repeat changed something"
+        );
+    }
+    // The column compacts (and its balls shrink) on most of its first steps.
+    assert!(powder.granule(0).unwrap().alpha > 0.5);
+    assert!(refused >= 5, "{refused} repeats refused");
+}

@@ -153,6 +153,11 @@ struct MaterialEntry {
     beta: f64,
 }
 
+/// How many resized ball granules an update keeps to tell, at the next update, whether Rapier
+/// stepped in between (`PowderPipeline::check_stepped`): one with a contact point suffices,
+/// a few cover the ones whose contacts went away.
+const STEP_PROBES: usize = 4;
+
 /// The powder plugin: per-granule compaction state in contiguous vectors, one
 /// `ColliderHandle -> index` table, a material table. Call [`PowderPipeline::update`] after
 /// each `PhysicsPipeline::step`.
@@ -203,6 +208,9 @@ pub struct PowderPipeline {
     /// Per granule `omega` for the bond pass, kept to reuse its allocation.
     bond_omega: Vec<f64>,
     dropped_total: usize,
+    /// A few ball granules the last update resized: collider, radius before, radius after.
+    /// Their contact points tell whether Rapier has stepped since ([`STEP_PROBES`]).
+    step_probes: Vec<(ColliderHandle, f64, f64)>,
     last: StepReport,
     timings: UpdateTimings,
 }
@@ -254,6 +262,7 @@ impl PowderPipeline {
             bond_step: BondStep::default(),
             bond_omega: Vec::new(),
             dropped_total: 0,
+            step_probes: Vec::new(),
             last: StepReport::default(),
             timings: UpdateTimings::default(),
         })
@@ -432,6 +441,7 @@ impl PowderPipeline {
                 allowed: "(0, inf) s: the law integrates each granule over the step".into(),
             });
         }
+        self.check_stepped(narrow_phase)?;
         let bonding = self.bond_strength.iter().any(Option::is_some) || self.bonds.len() > 0;
         let mut joints = match impulse_joints {
             None if bonding => return Err(PowderError::BondsNeedJoints),
@@ -610,6 +620,13 @@ impl PowderPipeline {
         self.update(RapierSets::from_world(world))
     }
 
+    /// One Rapier step of `world`, then [`PowderPipeline::update_world`]: the one-call form
+    /// of "update once after every step".
+    pub fn step_world(&mut self, world: &mut PhysicsWorld) -> Result<StepReport, PowderError> {
+        world.step();
+        self.update_world(world)
+    }
+
     /// What the bond passes read: the granules as this update refreshed them.
     fn bond_context<'a>(
         &'a self,
@@ -634,6 +651,40 @@ impl PowderPipeline {
             dt: params.dt as f64,
             settle_updates: (bonds::BOND_SETTLE_S / params.dt as f64).round() as u64,
             force_scale: self.config.force_scale,
+        }
+    }
+
+    /// Refuses an update that follows the last one with no Rapier step between them: the
+    /// contacts would be read again, wall contacts from points of the radii before the last
+    /// resize, and the granules would compact twice. Rapier keeps no step counter, but a step
+    /// recomputes the contact points of every collider whose shape changed: a ball's point
+    /// lies on its surface, at its radius from its centre. If every probe of
+    /// [`STEP_PROBES`] resized by the last update that has a contact point still has it at
+    /// the radius before that resize, the world has not stepped.
+    fn check_stepped(&self, narrow_phase: &NarrowPhase) -> Result<(), PowderError> {
+        let mut stale = None;
+        for &(handle, before, after) in &self.step_probes {
+            let point = narrow_phase.contact_pairs_with(handle).find_map(|pair| {
+                let first = pair.manifolds().iter().find_map(|m| m.points.first())?;
+                Some(if pair.collider1 == handle {
+                    first.local_p1
+                } else {
+                    first.local_p2
+                })
+            });
+            let Some(p) = point else { continue };
+            let d = p.length() as f64;
+            if (d - before).abs() < (d - after).abs() {
+                stale.get_or_insert(handle);
+            } else {
+                return Ok(());
+            }
+        }
+        match stale {
+            Some(collider) => Err(PowderError::NotStepped {
+                collider: collider.into_raw_parts(),
+            }),
+            None => Ok(()),
         }
     }
 

@@ -78,6 +78,7 @@ impl PowderPipeline {
     ) -> usize {
         let tol = self.config.resize_tolerance;
         let mut resized = 0;
+        self.step_probes.clear();
         for i in 0..self.handles.len() {
             let entry = &self.materials[self.material_of[i] as usize];
             let alpha = self.state[i].alpha();
@@ -100,6 +101,10 @@ impl PowderPipeline {
                 ShapeKind::Ball => {
                     if let Some(ball) = co.shape_mut().as_ball_mut() {
                         ball.radius = r_new as Real;
+                        if self.step_probes.len() < super::STEP_PROBES {
+                            self.step_probes
+                                .push((self.handles[i], self.radius[i], r_new));
+                        }
                     }
                 }
                 ShapeKind::Scaled(base) => {
