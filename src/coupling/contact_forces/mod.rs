@@ -286,7 +286,9 @@ struct PairContext<'a> {
     relief_factor: f64,
 }
 
-/// Reads one pair's solver contacts (`None` when they carry nothing the gather needs).
+/// Reads one pair's solver contacts (`None` when they carry nothing the gather needs): what
+/// its contacts carry ([`read_solver_contacts`]), the pair's spring ([`pair_spring`]), and
+/// with one side a boundary collider, its force ([`boundary_reading`]).
 fn read_pair(
     pair: &ContactPair,
     g1: Option<usize>,
@@ -294,16 +296,7 @@ fn read_pair(
     cx: &PairContext<'_>,
     others: &mut Vec<(ColliderHandle, f64, bool)>,
 ) -> Option<PairReading> {
-    let (granules, colliders, bodies) = (cx.granules, cx.colliders, cx.bodies);
-    let (inv_dt, omega_dynamic, omega_static, substeps) =
-        (cx.inv_dt, cx.omega_dynamic, cx.omega_static, cx.substeps);
-    let mut impulse = 0.0f64;
-    let mut impulse_vector = [0.0f64; 3];
-    let mut contacts = 0usize;
-    let mut deepest = 0.0f64;
-    let mut deepest_normal = [0.0f64; 3];
-    let mut friction = [0.0f64; 3];
-    let mut pushes = false;
+    let granules = cx.granules;
     // Two balls with known centres: their overlap is r1 + r2 - |c1 - c2| (no body lookups).
     let balls = match (g1, g2) {
         (Some(a), Some(b)) => granules.both_balls(a, b),
@@ -315,9 +308,97 @@ fn read_pair(
     let scaled =
         |g: Option<usize>| g.is_some_and(|i| matches!(granules.shape[i], ShapeKind::Scaled(_)));
     let per_point = scaled(g1) || scaled(g2);
+    let mut read = read_solver_contacts(pair, cx, balls, per_point)?;
+    let normal_force = read.impulse * cx.inv_dt;
+    if let (true, true, Some(a), Some(b)) = (read.pushes || cx.spring, balls, g1, g2) {
+        read.deepest = ball_overlap(granules, a, b);
+    }
+
+    // Overlap relative to the smaller granule radius of the pair.
+    let r = match (g1, g2) {
+        (Some(a), Some(b)) => granules.radius[a].min(granules.radius[b]),
+        (Some(a), None) | (None, Some(a)) => granules.radius[a],
+        (None, None) => unreachable!("skipped above"),
+    };
+    let overlap = if read.pushes { read.deepest / r } else { 0.0 };
+
+    let (k, omega) = pair_spring(pair, g1, g2, cx, others);
+    // The springs' elastic force: what the contacts carry at rest, without the dashpot's
+    // share of a moving contact (Rapier's soft contact is a spring and the dashpot
+    // `2 zeta sqrt(k m_eff)`, see `SpringCoefficients::cfm_coeff`). A ball granule touches
+    // at one point on the line from its centre, whose spring is `k`; a pair with a granule
+    // of another shape sums its points' springs.
+    let law_force = match (cx.spring, per_point) {
+        (false, _) => normal_force,
+        (true, false) => k * read.deepest,
+        (true, true) => omega * read.spring_sum,
+    };
+    let relief = if g1.is_some() && g2.is_some() {
+        2.0 * cx.relief_factor * k
+    } else {
+        cx.relief_factor * k
+    };
+    // A boundary collider gets the force the granule pushes it with: the impulse on
+    // collider 1 is along -normal, on collider 2 along +normal.
+    let boundary = match (g1, g2) {
+        (Some(_), None) => Some((pair.collider2, 1.0)),
+        (None, Some(_)) => Some((pair.collider1, -1.0)),
+        _ => None,
+    };
+    let boundary = boundary.map(|(collider, sign)| {
+        boundary_reading(&read, collider, sign, law_force, omega, per_point, cx)
+    });
+    Some(PairReading {
+        granules: [g1.map(|g| g as u32), g2.map(|g| g as u32)],
+        law_force,
+        relief,
+        overlap,
+        boundary,
+    })
+}
+
+/// What a pair's solver contacts carry over the step.
+struct SolverContacts {
+    /// The normal impulses' sum, N s.
+    impulse: f64,
+    /// The normal impulses along their manifolds' normals, N s.
+    impulse_vector: [f64; 3],
+    /// The solver contacts read.
+    contacts: usize,
+    /// The deepest penetration, m, and its normal (the balls' overlap is set by the caller).
+    deepest: f64,
+    deepest_normal: [f64; 3],
+    /// The friction impulse (the last substep's times the substeps), N s.
+    friction: [f64; 3],
+    /// Whether a contact pushed (a positive impulse).
+    pushes: bool,
+    /// Per-point springs (`per_point` pairs): `sum -separation / compliance` and the same
+    /// along the normals, before the frequency.
+    spring_sum: f64,
+    spring_vector: [f64; 3],
+}
+
+/// One pass over a pair's solver contacts; `None` without any.
+#[inline]
+fn read_solver_contacts(
+    pair: &ContactPair,
+    cx: &PairContext<'_>,
+    balls: bool,
+    per_point: bool,
+) -> Option<SolverContacts> {
+    let bodies = cx.bodies;
+    let mut r = SolverContacts {
+        impulse: 0.0,
+        impulse_vector: [0.0; 3],
+        contacts: 0,
+        deepest: 0.0,
+        deepest_normal: [0.0; 3],
+        friction: [0.0; 3],
+        pushes: false,
+        spring_sum: 0.0,
+        spring_vector: [0.0; 3],
+    };
     let mut sides: Option<[InverseMass; 2]> = None;
-    let mut spring_sum = 0.0f64;
-    let mut spring_vector = [0.0f64; 3];
     for manifold in pair.solver_manifolds() {
         let normal: Vector = manifold.data.normal;
         let sides = match (per_point, sides) {
@@ -341,7 +422,7 @@ fn read_pair(
                 continue;
             };
             let j = point.data.impulse as f64;
-            impulse += j;
+            r.impulse += j;
             // Friction: Rapier 0.36.1 keeps the last substep's friction impulse as a world
             // vector (`warmstart_tangent_world`) but not the step's total (the Simplified
             // model writes no `tangent_impulse`, and the Coulomb model's is in a basis it
@@ -349,34 +430,34 @@ fn read_pair(
             // substep's: exact at steady state, as in quasi-static loading. The Simplified
             // model solves one friction impulse per manifold and copies it to every point.
             if cx.per_point_friction || first_point {
-                let t = point.data.warmstart_tangent_world * substeps;
-                for (a, v) in friction.iter_mut().zip(t.to_array()) {
+                let t = point.data.warmstart_tangent_world * cx.substeps;
+                for (a, v) in r.friction.iter_mut().zip(t.to_array()) {
                     *a += v as f64;
                 }
             }
             first_point = false;
-            for (a, n) in impulse_vector.iter_mut().zip(normal.to_array()) {
+            for (a, n) in r.impulse_vector.iter_mut().zip(normal.to_array()) {
                 *a += j * n as f64;
             }
-            contacts += 1;
+            r.contacts += 1;
             // Only a contact that pushes can overlap at rest: skip the pose arithmetic for
             // the predictive contacts that carry nothing (the spring reading needs every
             // penetration).
-            pushes |= j > 0.0;
+            r.pushes |= j > 0.0;
             if (j > 0.0 || cx.spring) && !balls {
                 let (p1, p2) = manifold.data.solver_contact_world_points(contact, bodies);
                 let separation = (p2 - p1).dot(normal) as f64;
-                if -separation > deepest {
-                    deepest = -separation;
-                    deepest_normal = normal.to_array().map(|n| n as f64);
+                if -separation > r.deepest {
+                    r.deepest = -separation;
+                    r.deepest_normal = normal.to_array().map(|n| n as f64);
                 }
                 if let (Some([s1, s2]), true) = (sides, cx.spring && separation < 0.0) {
                     // The point's projected mass `r_p`; its spring is `r_p (2 pi f)^2`, the
                     // frequency applied once the pair's softness is known.
                     let compliance = point_compliance(&s1, &s2, normal, &point.data);
                     if compliance > 0.0 {
-                        spring_sum -= separation / compliance;
-                        for (a, n) in spring_vector.iter_mut().zip(normal.to_array()) {
+                        r.spring_sum -= separation / compliance;
+                        for (a, n) in r.spring_vector.iter_mut().zip(normal.to_array()) {
                             *a -= separation / compliance * n as f64;
                         }
                     }
@@ -384,24 +465,21 @@ fn read_pair(
             }
         }
     }
-    if contacts == 0 {
-        return None;
-    }
-    let normal_force = impulse * inv_dt;
-    if let (true, true, Some(a), Some(b)) = (pushes || cx.spring, balls, g1, g2) {
-        deepest = ball_overlap(granules, a, b);
-    }
+    (r.contacts > 0).then_some(r)
+}
 
-    // Overlap relative to the smaller granule radius of the pair.
-    let r = match (g1, g2) {
-        (Some(a), Some(b)) => granules.radius[a].min(granules.radius[b]),
-        (Some(a), None) | (None, Some(a)) => granules.radius[a],
-        (None, None) => unreachable!("skipped above"),
-    };
-    let overlap = if pushes { deepest / r } else { 0.0 };
-
-    // The pair's spring: reduced mass, and the softness of the solver's choice.
-    // A boundary collider's body is looked up once per gather (a die holds a few of them).
+/// The pair's spring `(k, w)`: `w = (2 pi f)^2` of the solver's softness (the static one
+/// when a side is fixed) and `k = m_eff w`, `m_eff` the pair's reduced mass. A boundary collider's body
+/// is looked up once per gather (a die holds a few of them) and kept in `others`.
+#[inline]
+fn pair_spring(
+    pair: &ContactPair,
+    g1: Option<usize>,
+    g2: Option<usize>,
+    cx: &PairContext<'_>,
+    others: &mut Vec<(ColliderHandle, f64, bool)>,
+) -> (f64, f64) {
+    let (colliders, bodies) = (cx.colliders, cx.bodies);
     let mut other_mass_and_fixed = |h: ColliderHandle| -> (f64, bool) {
         if let Some(&(_, m, fixed)) = others.iter().find(|o| o.0 == h) {
             return (m, fixed);
@@ -421,7 +499,7 @@ fn read_pair(
         (m, fixed)
     };
     let mut mass_of = |g: Option<usize>, h: ColliderHandle| match g {
-        Some(i) => (granules.mass[i], false),
+        Some(i) => (cx.granules.mass[i], false),
         None => other_mass_and_fixed(h),
     };
     let (m1, fixed1) = mass_of(g1, pair.collider1);
@@ -434,61 +512,43 @@ fn read_pair(
         m1 * m2 / (m1 + m2)
     };
     let omega = if fixed1 || fixed2 {
-        omega_static
+        cx.omega_static
     } else {
-        omega_dynamic
+        cx.omega_dynamic
     };
-    let k = m_eff * omega;
-    // The springs' elastic force: what the contacts carry at rest, without the dashpot's
-    // share of a moving contact (Rapier's soft contact is a spring and the dashpot
-    // `2 zeta sqrt(k m_eff)`, see `SpringCoefficients::cfm_coeff`). A ball granule touches
-    // at one point on the line from its centre, whose spring is `k`; a pair with a granule
-    // of another shape sums its points' springs.
-    let law_force = match (cx.spring, per_point) {
-        (false, _) => normal_force,
-        (true, false) => k * deepest,
-        (true, true) => omega * spring_sum,
+    (m_eff * omega, omega)
+}
+
+/// The force on a boundary collider from one pair: the normal part as the law reads it (the
+/// springs along their points' normals) and as the solver applied it, each with the friction;
+/// `sign` +1 when the boundary is the pair's collider 2.
+#[inline]
+fn boundary_reading(
+    read: &SolverContacts,
+    collider: ColliderHandle,
+    sign: f64,
+    law_force: f64,
+    omega: f64,
+    per_point: bool,
+    cx: &PairContext<'_>,
+) -> BoundaryReading {
+    let impulse_normal = read.impulse_vector.map(|j| j * cx.inv_dt);
+    let law_normal = match (cx.spring, per_point) {
+        (false, _) => impulse_normal,
+        (true, false) => read.deepest_normal.map(|n| law_force * n),
+        (true, true) => read.spring_vector.map(|f| omega * f),
     };
-    let relief = if g1.is_some() && g2.is_some() {
-        2.0 * cx.relief_factor * k
-    } else {
-        cx.relief_factor * k
+    // The stored friction impulse points opposite to the normal convention (checked by the
+    // press's force balance: upper = lower + wall friction).
+    let with_friction = |normal: [f64; 3]| {
+        std::array::from_fn(|a| sign * (normal[a] - read.friction[a] * cx.inv_dt))
     };
-    // A boundary collider gets the force the granule pushes it with: the impulse on
-    // collider 1 is along -normal, on collider 2 along +normal.
-    let boundary = match (g1, g2) {
-        (Some(_), None) => Some((pair.collider2, 1.0)),
-        (None, Some(_)) => Some((pair.collider1, -1.0)),
-        _ => None,
-    };
-    let boundary = boundary.map(|(collider, sign)| {
-        // The normal part as the solver applied it, and as the law reads it (the springs
-        // along their points' normals).
-        let impulse_normal = impulse_vector.map(|j| j * inv_dt);
-        let law_normal = match (cx.spring, per_point) {
-            (false, _) => impulse_normal,
-            (true, false) => deepest_normal.map(|n| law_force * n),
-            (true, true) => spring_vector.map(|f| omega * f),
-        };
-        // The stored friction impulse points opposite to the normal convention (checked by
-        // the press's force balance: upper = lower + wall friction).
-        let with_friction =
-            |normal: [f64; 3]| std::array::from_fn(|a| sign * (normal[a] - friction[a] * inv_dt));
-        let (force, impulse_force) = (with_friction(law_normal), with_friction(impulse_normal));
-        BoundaryReading {
-            collider,
-            force,
-            impulse_force,
-            contacts,
-        }
-    });
-    Some(PairReading {
-        granules: [g1.map(|g| g as u32), g2.map(|g| g as u32)],
-        law_force,
-        relief,
-        overlap,
-        boundary,
-    })
+    BoundaryReading {
+        collider,
+        force: with_friction(law_normal),
+        impulse_force: with_friction(impulse_normal),
+        contacts: read.contacts,
+    }
 }
 
 /// One side of a contact as the solver sees it: its inverse mass per axis and its world
