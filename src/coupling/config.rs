@@ -179,7 +179,7 @@ impl PowderPipeline {
         &mut self,
         params: &IntegrationParameters,
     ) -> Result<f64, PowderError> {
-        if !self.auto_force_scale || self.handles.is_empty() {
+        if !self.auto_force_scale || self.table.handles.is_empty() {
             return Ok(self.config.force_scale);
         }
         let f = params.contact_softness.natural_frequency as f64;
@@ -194,13 +194,13 @@ impl PowderPipeline {
         // The granule of the mean radius (at registration), of the granules' mean
         // `alpha_min rho_s` and modulus: the one a `NumericsRequest` of that radius describes.
         let (mut radius, mut density, mut modulus) = (0.0, 0.0, 0.0);
-        for i in 0..self.handles.len() {
-            let m = &self.materials[self.material_of[i] as usize].material;
-            radius += self.r0[i];
+        for i in 0..self.table.handles.len() {
+            let m = &self.materials[self.table.material_of[i] as usize].material;
+            radius += self.table.r0[i];
             density += m.alpha_min * m.solid_density;
             modulus += m.youngs_modulus;
         }
-        let n = self.handles.len() as f64;
+        let n = self.table.handles.len() as f64;
         let r = radius / n;
         let mass = density / n * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
         self.config.force_scale = force_scale_of(r, mass, modulus / n, f, DEFAULT_OVERLAP_BOUND);

@@ -25,6 +25,7 @@
 //! | `config.rs` | [`CouplingConfig`], [`RadiusMapping`], [`MaterialId`] |
 //! | `return_mapping.rs` | step 3's maths: [`ContactLoad`], the pressure the contacts carry after the shrink |
 //! | `rescale.rs` | step 5: [`effective_radius`] and the rescaled shapes |
+//! | `table.rs` | the per-granule columns, pushed and retained together |
 //! | `report.rs`, `queries.rs` | [`StepReport`], [`GranuleInfo`], [`Totals`] and the queries |
 //!
 //! Step 3's maths, [`ContactLoad`] (`return_mapping.rs`), is pure `f64` on the law's public
@@ -86,6 +87,7 @@ mod queries;
 mod report;
 mod rescale;
 mod return_mapping;
+mod table;
 
 use std::time::Instant;
 
@@ -107,6 +109,7 @@ use contact_forces::{
 };
 use handle_index::HandleIndex;
 use rescale::ShapeKind;
+use table::{GranuleTable, NewGranule};
 
 pub use bonds::{
     BOND_COMPACTING_RATE, BOND_JOINT_TAG, BOND_SETTLE_S, BondBreak, BondCounts, BondInfo,
@@ -173,34 +176,14 @@ pub struct PowderPipeline {
     materials: Vec<MaterialEntry>,
     frozen: bool,
     index: HandleIndex,
-    handles: Vec<ColliderHandle>,
-    material_of: Vec<u32>,
-    state: Vec<GranuleState>,
-    shape: Vec<ShapeKind>,
-    r0: Vec<f64>,
-    radius: Vec<f64>,
-    /// Per granule, `(alpha, r0 (alpha_min / alpha)^beta)` for its alpha at the last rescale
-    /// (NaN before the first), so that neither the rescale nor the law raises that power
-    /// again while alpha has not moved.
-    law_radius: Vec<(f64, f64)>,
-    mass: Vec<f64>,
-    sums: Vec<ContactSum>,
-    p_this: Vec<f64>,
-    /// Each granule's bounding sphere at the last update: world centre, m, and its radius
-    /// plus its share of the distance within which a pair may hold solver contacts, m
-    /// (infinite for non-balls and new granules: never skipped by the gather).
-    sphere: Vec<GranuleSphere>,
-    /// How far each granule moved in the last step, m (infinite before its first update).
-    motion: Vec<Real>,
+    /// The granules' columns.
+    table: GranuleTable,
     /// The gather's pair lists, kept to reuse their allocations.
     candidates: Vec<[u32; 3]>,
     ball_readings: Vec<BallReading>,
     /// What an update computes before it commits it (see [`PowderPipeline::update`]).
     next: NextStep,
     boundary: Vec<BoundaryForce>,
-    /// Per granule, its bond strength `sigma_b` (Pa) when it may bond: a ball of a bonded
-    /// material.
-    bond_strength: Vec<Option<f64>>,
     /// The bonds standing and the pairs whose bond broke.
     bonds: BondNetwork,
     /// What the bond pass of an update found, applied at its commit.
@@ -241,23 +224,11 @@ impl PowderPipeline {
             materials: Vec::new(),
             frozen: false,
             index: HandleIndex::default(),
-            handles: Vec::new(),
-            material_of: Vec::new(),
-            state: Vec::new(),
-            shape: Vec::new(),
-            r0: Vec::new(),
-            radius: Vec::new(),
-            law_radius: Vec::new(),
-            mass: Vec::new(),
-            sums: Vec::new(),
-            p_this: Vec::new(),
-            sphere: Vec::new(),
-            motion: Vec::new(),
+            table: GranuleTable::default(),
             candidates: Vec::new(),
             ball_readings: Vec::new(),
             next: NextStep::default(),
             boundary: Vec::new(),
-            bond_strength: Vec::new(),
             bonds: BondNetwork::default(),
             bond_step: BondStep::default(),
             bond_omega: Vec::new(),
@@ -347,21 +318,17 @@ impl PowderPipeline {
             rb.wake_up(true);
         }
 
-        let i = self.handles.len();
+        let i = self.table.len();
         self.index.insert(collider, i);
-        self.handles.push(collider);
-        self.material_of.push(material.0 as u32);
-        self.state.push(GranuleState::new(&entry.material));
-        self.shape.push(kind);
-        self.r0.push(r0);
-        self.radius.push(r0);
-        self.law_radius.push((f64::NAN, f64::NAN));
-        self.mass.push(mass);
-        self.sums.push(ContactSum::default());
-        self.p_this.push(0.0);
-        self.sphere.push(GranuleSphere::UNKNOWN);
-        self.motion.push(Real::INFINITY);
-        self.bond_strength.push(entry.material.bond_strength_pa);
+        self.table.push(NewGranule {
+            handle: collider,
+            material_of: material.0 as u32,
+            state: GranuleState::new(&entry.material),
+            shape: kind,
+            r0,
+            mass,
+            bond_strength: entry.material.bond_strength_pa,
+        });
         Ok(i)
     }
 
@@ -369,10 +336,16 @@ impl PowderPipeline {
     /// of every update); returns how many. Order of the others is kept.
     pub fn drop_removed(&mut self, colliders: &ColliderSet) -> usize {
         // The common case, nothing removed, allocates nothing.
-        if self.handles.iter().all(|&h| colliders.get(h).is_some()) {
+        if self
+            .table
+            .handles
+            .iter()
+            .all(|&h| colliders.get(h).is_some())
+        {
             return 0;
         }
         let keep: Vec<bool> = self
+            .table
             .handles
             .iter()
             .map(|&h| colliders.get(h).is_some())
@@ -381,24 +354,8 @@ impl PowderPipeline {
         if dropped == 0 {
             return 0;
         }
-        fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
-            let mut k = keep.iter();
-            v.retain(|_| *k.next().unwrap_or(&true));
-        }
-        retain(&mut self.handles, &keep);
-        retain(&mut self.material_of, &keep);
-        retain(&mut self.state, &keep);
-        retain(&mut self.shape, &keep);
-        retain(&mut self.r0, &keep);
-        retain(&mut self.radius, &keep);
-        retain(&mut self.law_radius, &keep);
-        retain(&mut self.mass, &keep);
-        retain(&mut self.sums, &keep);
-        retain(&mut self.p_this, &keep);
-        retain(&mut self.sphere, &keep);
-        retain(&mut self.motion, &keep);
-        retain(&mut self.bond_strength, &keep);
-        self.index.rebuild(&self.handles);
+        self.table.retain(&keep);
+        self.index.rebuild(&self.table.handles);
         self.dropped_total += dropped;
         dropped
     }
@@ -442,7 +399,7 @@ impl PowderPipeline {
             });
         }
         self.check_stepped(narrow_phase)?;
-        let bonding = self.bond_strength.iter().any(Option::is_some) || self.bonds.len() > 0;
+        let bonding = self.table.bond_strength.iter().any(Option::is_some) || self.bonds.len() > 0;
         let mut joints = match impulse_joints {
             None if bonding => return Err(PowderError::BondsNeedJoints),
             joints => joints,
@@ -461,9 +418,9 @@ impl PowderPipeline {
             &GatherContext {
                 granules: GranuleView {
                     index: &self.index,
-                    shape: &self.shape,
-                    mass: &self.mass,
-                    radius: &self.radius,
+                    shape: &self.table.shape,
+                    mass: &self.table.mass,
+                    radius: &self.table.radius,
                     sphere: &self.next.sphere,
                     skip: true,
                 },
@@ -484,9 +441,10 @@ impl PowderPipeline {
 
         if bonding {
             self.bond_omega.clear();
-            let (states, materials) = (&self.state, &self.materials);
+            let (states, materials) = (&self.table.state, &self.materials);
             self.bond_omega.extend(
-                self.material_of
+                self.table
+                    .material_of
                     .iter()
                     .zip(states)
                     .map(|(&m, s)| materials[m as usize].params.omega(s.alpha())),
@@ -512,7 +470,7 @@ impl PowderPipeline {
                 params.contact_softness.damping_ratio,
             );
             let mut network = std::mem::take(&mut self.bonds);
-            let cx = self.bond_context(colliders, bodies, params, &self.sphere);
+            let cx = self.bond_context(colliders, bodies, params, &self.table.sphere);
             network.commit(&self.bond_step, &cx, softness, joints);
             self.bonds = network;
         }
@@ -523,7 +481,8 @@ impl PowderPipeline {
         };
         let resized = self.rescale(colliders, bodies);
         if let (true, Some(joints)) = (bonding, joints) {
-            self.bonds.follow_radii(&self.index, &self.radius, joints);
+            self.bonds
+                .follow_radii(&self.index, &self.table.radius, joints);
         }
         self.timings = UpdateTimings {
             refresh: refreshed - start,
@@ -543,7 +502,7 @@ impl PowderPipeline {
                 bound: self.config.max_overlap_warning,
             });
         self.last = StepReport {
-            granules: self.handles.len(),
+            granules: self.table.handles.len(),
             dropped,
             resized,
             max_overlap,
@@ -566,8 +525,8 @@ impl PowderPipeline {
         walk_first: bool,
     ) -> ([std::time::Duration; 2], f64) {
         let mut sums = [
-            vec![ContactSum::default(); self.handles.len()],
-            vec![ContactSum::default(); self.handles.len()],
+            vec![ContactSum::default(); self.table.handles.len()],
+            vec![ContactSum::default(); self.table.handles.len()],
         ];
         let mut times = [std::time::Duration::ZERO; 2];
         let order = if walk_first { [1, 0] } else { [0, 1] };
@@ -577,10 +536,10 @@ impl PowderPipeline {
                 &GatherContext {
                     granules: GranuleView {
                         index: &self.index,
-                        shape: &self.shape,
-                        mass: &self.mass,
-                        radius: &self.radius,
-                        sphere: &self.sphere,
+                        shape: &self.table.shape,
+                        mass: &self.table.mass,
+                        radius: &self.table.radius,
+                        sphere: &self.table.sphere,
                         skip: true,
                     },
                     narrow_phase: &world.narrow_phase,
@@ -638,11 +597,11 @@ impl PowderPipeline {
         BondContext {
             granules: BondGranules {
                 index: &self.index,
-                handles: &self.handles,
-                strength: &self.bond_strength,
+                handles: &self.table.handles,
+                strength: &self.table.bond_strength,
                 omega: &self.bond_omega,
-                radius: &self.radius,
-                r0: &self.r0,
+                radius: &self.table.radius,
+                r0: &self.table.r0,
                 spheres,
             },
             bodies,
@@ -695,18 +654,18 @@ impl PowderPipeline {
     /// lost its body or whose centre is not finite (a NaN position reads as no overlap:
     /// nothing downstream would notice).
     fn refresh_reach(&mut self, colliders: &ColliderSet) -> Result<bool, PowderError> {
-        let n = self.handles.len();
+        let n = self.table.handles.len();
         let next = &mut self.next;
         next.sphere.resize(n, GranuleSphere::UNKNOWN);
         next.motion.resize(n, Real::INFINITY);
         next.sums.resize(n, ContactSum::default());
         next.p_this.resize(n, 0.0);
-        if let Some(&fill) = self.state.first() {
+        if let Some(&fill) = self.table.state.first() {
             next.state.resize(n, fill);
         }
         let mut all_present = true;
         for i in 0..n {
-            let Some(co) = colliders.get(self.handles[i]) else {
+            let Some(co) = colliders.get(self.table.handles[i]) else {
                 all_present = false;
                 // No centre: a removed granule is never skipped (and dropped after the law).
                 next.sphere[i] = GranuleSphere::UNKNOWN;
@@ -717,34 +676,34 @@ impl PowderPipeline {
             // would compact as a fixed collider with no mass to move.
             if co.parent().is_none() {
                 return Err(PowderError::NoParentBody {
-                    collider: self.handles[i].into_raw_parts(),
+                    collider: self.table.handles[i].into_raw_parts(),
                 });
             }
             let c = co.position().translation.to_array();
             if let Some(&x) = c.iter().find(|x| !x.is_finite()) {
                 return Err(PowderError::NonFiniteGranule {
-                    collider: self.handles[i].into_raw_parts(),
+                    collider: self.table.handles[i].into_raw_parts(),
                     quantity: "centre",
                     value: x as f64,
                 });
             }
-            let old = self.sphere[i].centre;
+            let old = self.table.sphere[i].centre;
             let moved =
                 ((c[0] - old[0]).powi(2) + (c[1] - old[1]).powi(2) + (c[2] - old[2]).powi(2))
                     .sqrt();
             // NaN (first update) compares false: such a granule is never skipped.
             let moved = if moved >= 0.0 { moved } else { Real::INFINITY };
-            let recent = moved.max(self.motion[i]);
+            let recent = moved.max(self.table.motion[i]);
             next.motion[i] = moved;
-            let reach = match self.shape[i] {
-                ShapeKind::Ball => self.radius[i] as Real + co.contact_skin() + 2.0 * recent,
+            let reach = match self.table.shape[i] {
+                ShapeKind::Ball => self.table.radius[i] as Real + co.contact_skin() + 2.0 * recent,
                 ShapeKind::Scaled(_) => Real::INFINITY,
             };
             next.sphere[i] = GranuleSphere {
                 centre: c,
                 reach,
-                radius: self.radius[i],
-                mass: self.mass[i],
+                radius: self.table.radius[i],
+                mass: self.table.mass[i],
             };
         }
         Ok(all_present)
@@ -754,12 +713,12 @@ impl PowderPipeline {
     /// `law_ran`); the pipeline's previous vectors become the next step's buffers.
     fn commit(&mut self, law_ran: bool) {
         let next = &mut self.next;
-        std::mem::swap(&mut self.sphere, &mut next.sphere);
-        std::mem::swap(&mut self.motion, &mut next.motion);
-        std::mem::swap(&mut self.sums, &mut next.sums);
+        std::mem::swap(&mut self.table.sphere, &mut next.sphere);
+        std::mem::swap(&mut self.table.motion, &mut next.motion);
+        std::mem::swap(&mut self.table.sums, &mut next.sums);
         if law_ran {
-            std::mem::swap(&mut self.state, &mut next.state);
-            std::mem::swap(&mut self.p_this, &mut next.p_this);
+            std::mem::swap(&mut self.table.state, &mut next.state);
+            std::mem::swap(&mut self.table.p_this, &mut next.p_this);
         }
     }
 
@@ -775,7 +734,7 @@ impl PowderPipeline {
         bonding: bool,
     ) -> Result<(), PowderError> {
         let tension = bonding.then_some(&*self.bond_step.tension);
-        let parallel = self.handles.len() >= self.config.parallel_threshold;
+        let parallel = self.table.handles.len() >= self.config.parallel_threshold;
         let materials = &self.materials;
         let NextStep {
             sums,
@@ -784,9 +743,9 @@ impl PowderPipeline {
             ..
         } = &mut self.next;
         let sums = &*sums;
-        let (radius, r0, law_radius) = (&self.radius, &self.r0, &self.law_radius);
-        let (state, p_this) = (&self.state, &self.p_this);
-        let (material_of, handles) = (&self.material_of, &self.handles);
+        let (radius, r0, law_radius) = (&self.table.radius, &self.table.r0, &self.table.law_radius);
+        let (state, p_this) = (&self.table.state, &self.table.p_this);
+        let (material_of, handles) = (&self.table.material_of, &self.table.handles);
         let scale = self.config.force_scale;
         let return_mapping = self.config.return_mapping;
         let work = |(i, (next, p_next)): (usize, (&mut GranuleState, &mut f64))| {

@@ -11,12 +11,12 @@ use crate::rapier::geometry::{ColliderHandle, ColliderSet};
 impl PowderPipeline {
     /// Number of granules.
     pub fn len(&self) -> usize {
-        self.handles.len()
+        self.table.handles.len()
     }
 
     /// Whether there are no granules.
     pub fn is_empty(&self) -> bool {
-        self.handles.is_empty()
+        self.table.handles.is_empty()
     }
 
     /// Granules dropped since the start because their collider was removed.
@@ -48,7 +48,7 @@ impl PowderPipeline {
     /// share of the granules' mass (one granule alone is a set; 0 without granules). A tablet
     /// that holds together is one set of share near 1.
     pub fn largest_bonded_cluster(&self) -> (Vec<usize>, f64) {
-        largest_cluster(self.bonds.granule_pairs(&self.index), &self.mass)
+        largest_cluster(self.bonds.granule_pairs(&self.index), &self.table.mass)
     }
 
     /// The granule index of a collider, if it is a granule.
@@ -60,33 +60,34 @@ impl PowderPipeline {
     /// from rest, the settling criterion of a fill. 0 without granules.
     pub fn rms_speed(&self, bodies: &RigidBodySet, colliders: &ColliderSet) -> f64 {
         let sum: f64 = self
+            .table
             .handles
             .iter()
             .filter_map(|&c| colliders.get(c)?.parent())
             .map(|b| bodies[b].linvel().length_squared() as f64)
             .sum();
-        (sum / self.handles.len().max(1) as f64).sqrt()
+        (sum / self.table.handles.len().max(1) as f64).sqrt()
     }
 
     /// The granule colliders, in registration order (the order of every per-granule query).
     pub fn colliders(&self) -> &[ColliderHandle] {
-        &self.handles
+        &self.table.handles
     }
 
     /// One granule's figures, by index.
     pub fn granule(&self, i: usize) -> Option<GranuleInfo> {
-        let state = self.state.get(i)?;
+        let state = self.table.state.get(i)?;
         Some(GranuleInfo {
-            collider: self.handles[i],
-            material: MaterialId(self.material_of[i] as usize),
+            collider: self.table.handles[i],
+            material: MaterialId(self.table.material_of[i] as usize),
             alpha: state.alpha(),
             alpha_target: state.alpha_target(),
             pressure: state.pressure(),
-            p_this: self.p_this[i],
-            initial_radius: self.r0[i],
-            radius: self.radius[i],
-            contact_force: self.sums[i].force,
-            mass: self.mass[i],
+            p_this: self.table.p_this[i],
+            initial_radius: self.table.r0[i],
+            radius: self.table.radius[i],
+            contact_force: self.table.sums[i].force,
+            mass: self.table.mass[i],
         })
     }
 
@@ -97,7 +98,7 @@ impl PowderPipeline {
 
     /// The laws' states, in registration order.
     pub fn states(&self) -> &[GranuleState] {
-        &self.state
+        &self.table.state
     }
 
     /// The forces the granules exerted on non-granule colliders at the last update (walls,
@@ -172,11 +173,11 @@ impl PowderPipeline {
         };
         let mut weighted = 0.0;
         for i in 0..self.len() {
-            let m = self.mass[i];
-            let rho = self.materials[self.material_of[i] as usize]
+            let m = self.table.mass[i];
+            let rho = self.materials[self.table.material_of[i] as usize]
                 .material
                 .solid_density;
-            let a = self.state[i].alpha();
+            let a = self.table.state[i].alpha();
             t.mass += m;
             t.solid_volume += m / rho;
             weighted += m * a;

@@ -79,41 +79,48 @@ impl PowderPipeline {
         let tol = self.config.resize_tolerance;
         let mut resized = 0;
         self.step_probes.clear();
-        for i in 0..self.handles.len() {
-            let entry = &self.materials[self.material_of[i] as usize];
-            let alpha = self.state[i].alpha();
-            let r_new = match self.law_radius[i] {
+        for i in 0..self.table.handles.len() {
+            let entry = &self.materials[self.table.material_of[i] as usize];
+            let alpha = self.table.state[i].alpha();
+            let r_new = match self.table.law_radius[i] {
                 (a, r) if a == alpha => r,
                 _ => {
-                    let r =
-                        effective_radius(self.r0[i], entry.material.alpha_min, alpha, entry.beta);
-                    self.law_radius[i] = (alpha, r);
+                    let r = effective_radius(
+                        self.table.r0[i],
+                        entry.material.alpha_min,
+                        alpha,
+                        entry.beta,
+                    );
+                    self.table.law_radius[i] = (alpha, r);
                     r
                 }
             };
-            if (r_new - self.radius[i]).abs() <= tol * self.radius[i] {
+            if (r_new - self.table.radius[i]).abs() <= tol * self.table.radius[i] {
                 continue;
             }
-            let Some(co) = colliders.get_mut(self.handles[i]) else {
+            let Some(co) = colliders.get_mut(self.table.handles[i]) else {
                 continue;
             };
-            match &self.shape[i] {
+            match &self.table.shape[i] {
                 ShapeKind::Ball => {
                     if let Some(ball) = co.shape_mut().as_ball_mut() {
                         ball.radius = r_new as Real;
                         if self.step_probes.len() < super::STEP_PROBES {
-                            self.step_probes
-                                .push((self.handles[i], self.radius[i], r_new));
+                            self.step_probes.push((
+                                self.table.handles[i],
+                                self.table.radius[i],
+                                r_new,
+                            ));
                         }
                     }
                 }
                 ShapeKind::Scaled(base) => {
-                    if let Some(shape) = scaled_shape(base, (r_new / self.r0[i]) as Real) {
+                    if let Some(shape) = scaled_shape(base, (r_new / self.table.r0[i]) as Real) {
                         co.set_shape(shape);
                     }
                 }
             }
-            self.radius[i] = r_new;
+            self.table.radius[i] = r_new;
             resized += 1;
             if let Some(rb) = co.parent().and_then(|b| bodies.get_mut(b))
                 && rb.is_sleeping()

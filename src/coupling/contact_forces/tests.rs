@@ -53,9 +53,9 @@ fn skipping_pairs_apart_changes_no_sum() {
         fn view(p: &PowderPipeline, skip: bool) -> GranuleView<'_> {
             GranuleView {
                 index: &p.index,
-                shape: &p.shape,
-                mass: &p.mass,
-                radius: &p.radius,
+                shape: &p.table.shape,
+                mass: &p.table.mass,
+                radius: &p.table.radius,
                 sphere: &p.next.sphere,
                 skip,
             }
