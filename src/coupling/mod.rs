@@ -26,6 +26,7 @@
 //! | `return_mapping.rs` | step 3's maths: [`ContactLoad`], the pressure the contacts carry after the shrink |
 //! | `rescale.rs` | step 5: [`effective_radius`] and the rescaled shapes |
 //! | `table.rs` | the per-granule columns, pushed and retained together |
+//! | `stepped.rs` | the check that an update follows a Rapier step |
 //! | `report.rs`, `queries.rs` | [`StepReport`], [`GranuleInfo`], [`Totals`] and the queries |
 //!
 //! Step 3's maths, [`ContactLoad`] (`return_mapping.rs`), is pure `f64` on the law's public
@@ -87,6 +88,7 @@ mod queries;
 mod report;
 mod rescale;
 mod return_mapping;
+mod stepped;
 mod table;
 
 use std::time::Instant;
@@ -156,11 +158,6 @@ struct MaterialEntry {
     beta: f64,
 }
 
-/// How many resized ball granules an update keeps to tell, at the next update, whether Rapier
-/// stepped in between (`PowderPipeline::check_stepped`): one with a contact point suffices,
-/// a few cover the ones whose contacts went away.
-const STEP_PROBES: usize = 4;
-
 /// The powder plugin: per-granule compaction state in contiguous vectors, one
 /// `ColliderHandle -> index` table, a material table. Call [`PowderPipeline::update`] after
 /// each `PhysicsPipeline::step`.
@@ -192,7 +189,7 @@ pub struct PowderPipeline {
     bond_omega: Vec<f64>,
     dropped_total: usize,
     /// A few ball granules the last update resized: collider, radius before, radius after.
-    /// Their contact points tell whether Rapier has stepped since ([`STEP_PROBES`]).
+    /// Their contact points tell whether Rapier has stepped since (`stepped.rs`).
     step_probes: Vec<(ColliderHandle, f64, f64)>,
     last: StepReport,
     timings: UpdateTimings,
@@ -610,40 +607,6 @@ impl PowderPipeline {
             dt: params.dt as f64,
             settle_updates: (bonds::BOND_SETTLE_S / params.dt as f64).round() as u64,
             force_scale: self.config.force_scale,
-        }
-    }
-
-    /// Refuses an update that follows the last one with no Rapier step between them: the
-    /// contacts would be read again, wall contacts from points of the radii before the last
-    /// resize, and the granules would compact twice. Rapier keeps no step counter, but a step
-    /// recomputes the contact points of every collider whose shape changed: a ball's point
-    /// lies on its surface, at its radius from its centre. If every probe of
-    /// [`STEP_PROBES`] resized by the last update that has a contact point still has it at
-    /// the radius before that resize, the world has not stepped.
-    fn check_stepped(&self, narrow_phase: &NarrowPhase) -> Result<(), PowderError> {
-        let mut stale = None;
-        for &(handle, before, after) in &self.step_probes {
-            let point = narrow_phase.contact_pairs_with(handle).find_map(|pair| {
-                let first = pair.manifolds().iter().find_map(|m| m.points.first())?;
-                Some(if pair.collider1 == handle {
-                    first.local_p1
-                } else {
-                    first.local_p2
-                })
-            });
-            let Some(p) = point else { continue };
-            let d = p.length() as f64;
-            if (d - before).abs() < (d - after).abs() {
-                stale.get_or_insert(handle);
-            } else {
-                return Ok(());
-            }
-        }
-        match stale {
-            Some(collider) => Err(PowderError::NotStepped {
-                collider: collider.into_raw_parts(),
-            }),
-            None => Ok(()),
         }
     }
 

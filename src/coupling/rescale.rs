@@ -105,7 +105,7 @@ impl PowderPipeline {
                 ShapeKind::Ball => {
                     if let Some(ball) = co.shape_mut().as_ball_mut() {
                         ball.radius = r_new as Real;
-                        if self.step_probes.len() < super::STEP_PROBES {
+                        if self.step_probes.len() < super::stepped::STEP_PROBES {
                             self.step_probes.push((
                                 self.table.handles[i],
                                 self.table.radius[i],
