@@ -19,8 +19,8 @@
 /// `F` is the upper punch force (`upper_force_n`, N) and `x` its travel (mm, taken to m); a
 /// dwell does no work. The held curve is the record's check of the bed at rest, the recorded
 /// work is what the simulated punch spent; the gap between them is the rate-dependent stress
-/// the moving rows carry (`curve::MovingRowExcess`). Johnson's "work of compaction" in
-/// tabletting is the net work; the elastic fraction is the compact's elastic recovery in energy.
+/// the moving rows carry (`curve::MovingRowExcess`). The "work of compaction" of tabletting
+/// is the net work; the elastic fraction is the compact's elastic recovery in energy.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CompactionWork {
     /// Work along the held loading curve, J.
