@@ -74,11 +74,13 @@ impl RadiusMapping {
 pub struct CouplingConfig {
     /// The stiffness scale `s`, >= 0: the pressure uses the numerical modulus `s Y`, and a
     /// simulated force `F` stands for the physical force `F / s` (see the coupling's
-    /// "Stiffness scale"). 0 derives it at every update from the registered granules and the
-    /// world's contact springs, by the rule of [`crate::numerics`]: `s = Pi k / (Y r)` with
-    /// `Pi` 0.05, `k = m/2 (2 pi f)^2`, `r`, `m` and `Y` the granules' mean initial radius,
-    /// mass and modulus, `f` the world's `contact_softness.natural_frequency`
-    /// ([`PowderPipeline::force_scale`] reads the one in use). Defaults to 0: overlaps near
+    /// "Stiffness scale"). 0 derives it at the first update from the registered granules and
+    /// the world's contact springs, by the rule of [`crate::numerics`]: `s = Pi k / (Y r)`
+    /// with `Pi` 0.05, `k = m/2 (2 pi f)^2`, `r` the granules' mean initial radius, `m` the
+    /// mass of a granule of that radius, `Y` their mean modulus, `f` the world's
+    /// `contact_softness.natural_frequency`; it is kept while granules come and go
+    /// ([`PowderPipeline::resolve_force_scale`]; [`PowderPipeline::force_scale`] reads the
+    /// one in use). Defaults to 0: overlaps near
     /// `4 pi p Pi` of the radius at any granule size, where a fixed scale fits one size.
     pub force_scale: f64,
     /// Alpha to effective contact radius. Defaults to `Jammed { phi_jam: 0.45 }`
