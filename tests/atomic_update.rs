@@ -205,13 +205,9 @@ fn failed_update_changes_nothing(parallel_threshold: usize) {
     assert_eq!(g1.contact_force, 0.0, "{label}");
 }
 
-/// Bad input to an update is an error that changes nothing: a time step that is zero or NaN
-/// (it would skip the law without a word), a granule centre that is NaN (read through
-/// `max(0, overlap)` it would be a silent zero), a contact stiffness that is NaN (a NaN
-/// contact frequency), a granule whose body was removed without its collider. Each error
-/// names what is wrong; the next good update goes through.
-#[test]
-fn bad_input_to_an_update_is_an_error_that_changes_nothing() {
+/// Three compacting balls stacked in a tube, registered bottom first: the world, the pipeline
+/// and their colliders.
+fn column_in_a_tube() -> (PhysicsWorld, PowderPipeline, Vec<ColliderHandle>) {
     let mut w = common::world(1e-3, 200.0, 9.81);
     common::tube(&mut w, 1.02 * R, 8.0 * R);
     let config = CouplingConfig {
@@ -228,6 +224,17 @@ fn bad_input_to_an_update_is_an_error_that_changes_nothing() {
             .unwrap();
         column.push(c);
     }
+    (w, powder, column)
+}
+
+/// Bad input to an update is an error that changes nothing: a time step that is zero or NaN
+/// (it would skip the law without a word), a granule centre that is NaN (read through
+/// `max(0, overlap)` it would be a silent zero), a contact stiffness that is NaN (a NaN
+/// contact frequency), a granule whose body was removed without its collider. Each error
+/// names what is wrong; the next good update goes through.
+#[test]
+fn bad_input_to_an_update_is_an_error_that_changes_nothing() {
+    let (mut w, mut powder, column) = column_in_a_tube();
     for _ in 0..15 {
         common::step(&mut w, &mut powder);
     }
@@ -320,20 +327,7 @@ fn bad_input_to_an_update_is_an_error_that_changes_nothing() {
 /// twice), and changes nothing; `step_world` steps and updates in one call.
 #[test]
 fn an_update_without_a_step_is_refused() {
-    let mut w = common::world(1e-3, 200.0, 9.81);
-    common::tube(&mut w, 1.02 * R, 8.0 * R);
-    let config = CouplingConfig {
-        force_scale: 1e-5,
-        ..common::jammed_coupling()
-    };
-    let mut powder = PowderPipeline::new(Settings::default(), config).unwrap();
-    let soft = powder.add_material(Material::default()).unwrap();
-    for k in 0..3 {
-        let (_, c) = common::ball(&mut w, R, [0.0, R * (1.0 + 2.0 * k as Real), 0.0]);
-        powder
-            .add_granule(c, soft, &mut w.colliders, &mut w.bodies)
-            .unwrap();
-    }
+    let (mut w, mut powder, _) = column_in_a_tube();
     let mut refused = 0;
     for step in 0..15 {
         let report = powder.step_world(&mut w).unwrap();
