@@ -57,15 +57,17 @@ pub enum PowderError {
     },
 
     /// An update that follows the last one with no Rapier step between them: the collider's
-    /// contacts are still those of its radius before the last update's resize. Call
-    /// `update` (or `update_world`) once after every step.
+    /// contacts are still those of its radius before the last update's resize, or its moving
+    /// body has not moved. Call `update` (or `update_world`) once after every step, or
+    /// `step_world` for both.
     #[error(
-        "collider {collider:?} (index, generation): its contacts are those of the radius before \
-         the last update's resize, so the world was not stepped since: update once after \
-         every step (the update changed nothing)"
+        "collider {collider:?} (index, generation): the world was not stepped since the last \
+         update (the collider's contacts still read its radius before that update's resize, \
+         or its moving body has not moved): update once after every step, or call \
+         step_world (this update changed nothing)"
     )]
     NotStepped {
-        /// A granule collider the last update resized.
+        /// A granule collider that tells: resized by the last update, or on a moving body.
         collider: (u32, u32),
     },
 

@@ -347,3 +347,36 @@ fn an_update_without_a_step_is_refused() {
     assert!(powder.granule(0).unwrap().alpha > 0.5);
     assert!(refused >= 5, "{refused} repeats refused");
 }
+
+/// A repeat is refused where the last update resized nothing too: a step moves every awake
+/// body that has a velocity, so a falling granule that has not moved since the last update
+/// tells that the world was not stepped.
+#[test]
+fn a_repeat_is_refused_where_nothing_was_resized() {
+    let mut w = common::world(1e-3, 200.0, 9.81);
+    let mut powder = PowderPipeline::new(Settings::default(), common::jammed_coupling()).unwrap();
+    let m = powder.add_material(Material::default()).unwrap();
+    let (_, c) = common::ball(&mut w, R, [0.0, 10.0 * R, 0.0]);
+    powder
+        .add_granule(c, m, &mut w.colliders, &mut w.bodies)
+        .unwrap();
+    for step in 0..5 {
+        let report = powder.step_world(&mut w).unwrap();
+        assert_eq!(report.resized, 0, "a free ball is not resized");
+        let before = snapshot(&powder, &w);
+        let e = powder.update_world(&mut w).unwrap_err();
+        assert!(
+            matches!(e, PowderError::NotStepped { collider } if collider == c.into_raw_parts()),
+            "step {step}: {e:?}"
+        );
+        assert!(e.to_string().contains("step_world"), "{e}");
+        assert_eq!(
+            snapshot(&powder, &w),
+            before,
+            "step {step}: the repeat changed something"
+        );
+    }
+    // A step between them: accepted.
+    w.step();
+    powder.update_world(&mut w).expect("an update after a step");
+}

@@ -191,6 +191,9 @@ pub struct PowderPipeline {
     /// A few ball granules the last update resized: collider, radius before, radius after.
     /// Their contact points tell whether Rapier has stepped since (`stepped.rs`).
     step_probes: Vec<(ColliderHandle, f64, f64)>,
+    /// A few moving granule bodies as the last update left them: a step moves them
+    /// (`stepped.rs`).
+    motion_probes: Vec<stepped::MotionProbe>,
     last: StepReport,
     timings: UpdateTimings,
 }
@@ -231,6 +234,7 @@ impl PowderPipeline {
             bond_omega: Vec::new(),
             dropped_total: 0,
             step_probes: Vec::new(),
+            motion_probes: Vec::new(),
             last: StepReport::default(),
             timings: UpdateTimings::default(),
         })
@@ -395,7 +399,7 @@ impl PowderPipeline {
                 allowed: "(0, inf) s: the law integrates each granule over the step".into(),
             });
         }
-        self.check_stepped(narrow_phase)?;
+        self.check_stepped(narrow_phase, bodies)?;
         let bonding = self.table.bond_strength.iter().any(Option::is_some) || self.bonds.len() > 0;
         let mut joints = match impulse_joints {
             None if bonding => return Err(PowderError::BondsNeedJoints),
@@ -477,6 +481,7 @@ impl PowderPipeline {
             self.drop_removed(colliders)
         };
         let resized = self.rescale(colliders, bodies);
+        self.record_motion_probes(colliders, bodies, dt);
         if let (true, Some(joints)) = (bonding, joints) {
             self.bonds
                 .follow_radii(&self.index, &self.table.radius, joints);

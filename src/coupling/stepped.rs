@@ -2,12 +2,33 @@
 
 use super::PowderPipeline;
 use crate::error::PowderError;
-use crate::rapier::geometry::NarrowPhase;
+use crate::rapier::dynamics::{RigidBodyHandle, RigidBodySet};
+use crate::rapier::geometry::{ColliderSet, NarrowPhase};
+use crate::rapier::math::{Real, Vector};
 
-/// How many resized ball granules an update keeps to tell, at the next update, whether Rapier
-/// stepped in between (`PowderPipeline::check_stepped`): one with a contact point suffices,
-/// a few cover the ones whose contacts went away.
+/// How many resized ball granules, and how many moving granule bodies, an update keeps to
+/// tell, at the next update, whether Rapier stepped in between
+/// (`PowderPipeline::check_stepped`): one that still reads suffices, a few cover the ones
+/// whose contacts went away or whose bodies were removed.
 pub(super) const STEP_PROBES: usize = 4;
+
+/// How many granules, spread evenly over the table, an update looks at for moving bodies:
+/// the look costs a body lookup each, so it is bounded whatever the bed's size.
+const MOTION_CANDIDATES: usize = 64;
+
+/// A granule body's travel in a step at its speed, against the size of its position and
+/// radius, above which a step is certain to move it by many rounding units: 1e-5 (f32
+/// rounds at 6e-8).
+const MOVING: f64 = 1e-5;
+
+/// A dynamic granule body as the last update left it: a step moves it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct MotionProbe {
+    body: RigidBodyHandle,
+    collider: crate::rapier::geometry::ColliderHandle,
+    translation: Vector,
+    linvel: Vector,
+}
 
 impl PowderPipeline {
     /// Refuses an update that follows the last one with no Rapier step between them: the
@@ -16,9 +37,28 @@ impl PowderPipeline {
     /// recomputes the contact points of every collider whose shape changed: a ball's point
     /// lies on its surface, at its radius from its centre. If every probe of
     /// [`STEP_PROBES`] resized by the last update that has a contact point still has it at
-    /// the radius before that resize, the world has not stepped.
-    pub(super) fn check_stepped(&self, narrow_phase: &NarrowPhase) -> Result<(), PowderError> {
+    /// the radius before that resize, the world has not stepped. A step also moves every
+    /// awake dynamic body that has a velocity: if every moving granule body the last update
+    /// saw ([`PowderPipeline::record_motion_probes`]) still has the position and velocity it
+    /// had then, bit for bit, the world has not stepped. A world where the last update
+    /// resized nothing and no granule body moves cannot tell (a repeat there reads the same
+    /// contacts at rest).
+    pub(super) fn check_stepped(
+        &self,
+        narrow_phase: &NarrowPhase,
+        bodies: &RigidBodySet,
+    ) -> Result<(), PowderError> {
         let mut stale = None;
+        for probe in &self.motion_probes {
+            let Some(body) = bodies.get(probe.body) else {
+                continue;
+            };
+            if body.translation() == probe.translation && body.linvel() == probe.linvel {
+                stale.get_or_insert(probe.collider);
+            } else {
+                return Ok(());
+            }
+        }
         for &(handle, before, after) in &self.step_probes {
             let point = narrow_phase.contact_pairs_with(handle).find_map(|pair| {
                 let first = pair.manifolds().iter().find_map(|m| m.points.first())?;
@@ -41,6 +81,48 @@ impl PowderPipeline {
                 collider: collider.into_raw_parts(),
             }),
             None => Ok(()),
+        }
+    }
+}
+
+impl PowderPipeline {
+    /// Keeps up to [`STEP_PROBES`] granule bodies that a step must move (dynamic, awake, and
+    /// fast enough that a step moves them by many rounding units, [`MOVING`]), from
+    /// [`MOTION_CANDIDATES`] granules spread over the table, with their position and velocity
+    /// as this update leaves them.
+    pub(super) fn record_motion_probes(
+        &mut self,
+        colliders: &ColliderSet,
+        bodies: &RigidBodySet,
+        dt: f64,
+    ) {
+        self.motion_probes.clear();
+        let n = self.table.handles.len();
+        let stride = n.div_ceil(MOTION_CANDIDATES).max(1);
+        for i in (0..n).step_by(stride) {
+            if self.motion_probes.len() >= STEP_PROBES {
+                break;
+            }
+            let handle = self.table.handles[i];
+            let Some(parent) = colliders.get(handle).and_then(|co| co.parent()) else {
+                continue;
+            };
+            let Some(body) = bodies.get(parent) else {
+                continue;
+            };
+            if !body.is_dynamic() || !body.is_enabled() || body.is_sleeping() {
+                continue;
+            }
+            let reach = (body.translation().length() + self.table.radius[i] as Real) as f64;
+            if (body.linvel().length() as f64) * dt <= MOVING * reach {
+                continue;
+            }
+            self.motion_probes.push(MotionProbe {
+                body: parent,
+                collider: handle,
+                translation: body.translation(),
+                linvel: body.linvel(),
+            });
         }
     }
 }
