@@ -371,9 +371,13 @@ impl PowderPipeline {
     /// a time step `dt` that is not positive and finite ([`PowderError::NonFinite`],
     /// [`PowderError::OutOfRange`]); a granule whose body was removed without its collider
     /// ([`PowderError::NoParentBody`]: remove the collider too, and the next update drops
-    /// the granule); a granule whose centre, contact force or contact stiffness is not finite ([`PowderError::NonFiniteGranule`], naming its collider: a NaN
-    /// read through `max(0, ...)` would be a silent zero); a law fed a non-finite pressure
-    /// ([`GranuleState::step`]).
+    /// the granule); a granule whose centre, contact force or contact stiffness is not
+    /// finite ([`PowderError::NonFiniteGranule`], naming its collider: a NaN read through
+    /// `max(0, ...)` would be a silent zero); a law fed a non-finite pressure
+    /// ([`GranuleState::step`]). The misuse: an update with no Rapier step since the last
+    /// ([`PowderError::NotStepped`]), told by the contacts of the colliders the last update
+    /// resized and by the granule bodies that were moving; a world at rest whose last
+    /// update resized nothing cannot tell, and [`PowderPipeline::step_world`] cannot repeat.
     pub fn update(&mut self, sets: RapierSets<'_>) -> Result<StepReport, PowderError> {
         let RapierSets {
             bodies,
