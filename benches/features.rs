@@ -56,7 +56,7 @@ use common::{Press, R, Size, Timed, bench_mode};
 
 /// Time step, s (the plugin scene's).
 const DT: f64 = 5e-4;
-/// The numerical modulus `s Y`, Pa (`force_scale` 1e-4 of 8 GPa).
+/// The numerical modulus `s Y`, Pa (`stiffness_scale` 1e-4 of 8 GPa).
 const MODULUS: f64 = 1e-4 * 8e9;
 /// Peak dimensionless pressure of the path.
 const P_PEAK: f64 = 0.005;
@@ -388,7 +388,7 @@ fn law(c: &mut Criterion) {
 /// pressed until the floor carries the load, then `size.press_steps` more.
 fn compacted(size: Size, settings: Settings, return_mapping: bool) -> Press {
     let config = CouplingConfig {
-        force_scale: 1e-4,
+        stiffness_scale: 1e-4,
         radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
         parallel_threshold: usize::MAX,
         return_mapping,

@@ -118,7 +118,7 @@ fn effective(size: Size) -> Size {
 
 fn coupling(parallel_threshold: usize, resize_tolerance: f64) -> CouplingConfig {
     CouplingConfig {
-        force_scale: 1e-4,
+        stiffness_scale: 1e-4,
         radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
         parallel_threshold,
         resize_tolerance,

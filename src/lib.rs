@@ -19,7 +19,8 @@
 //! | [`coupling`] | [`PowderPipeline`], the plugin: gather, coupled law, rescale |
 //! | [`coupling::contact_forces`] | the gather: contact manifolds in, per-granule normal-force sums out |
 //! | [`coupling::bonds`] | bonds that form under pressure, as Rapier impulse joints: their rule, route and limits |
-//! | [`numerics`] | [`NumericsRequest`] to [`Numerics`]: time step, contact springs, force scale, length unit from the granules; [`numerics::check`] of a world |
+//! | [`numerics`] | [`NumericsRequest`] to [`Numerics`]: time step, contact springs, stiffness scale, length unit from the granules; [`numerics::check`] of a world |
+//! | [`stiffness`] | [`StiffnessScale`]: what a simulated force stands for, and its conversions (forces, gravity, modulus) |
 //! | [`scene`] | ready-made test scenes (a square die bed) and a world tuned for compaction |
 //! | [`curve`] | [`curve::CompactionCurve`]: held points, density at a pressure, pressure at a density, Heckel and Kawakita fits |
 //! | [`press`] | the cylindrical punch press: scene, phases, measurements |
@@ -69,6 +70,7 @@ pub mod press;
 pub mod report;
 mod rng;
 pub mod scene;
+pub mod stiffness;
 
 pub use config::{Hardening, Material, Settings};
 pub use coupling::LawForce;
@@ -79,6 +81,7 @@ pub use coupling::{
 pub use error::{FixCommandError, PowderError};
 pub use law::{GranuleState, LawParams, PressureVector};
 pub use numerics::{Numerics, NumericsRequest};
+pub use stiffness::StiffnessScale;
 
 #[cfg(not(any(feature = "f32", feature = "f64")))]
 compile_error!("rapier-powder needs Rapier's precision: the `f32` feature (default) or `f64`");

@@ -4,10 +4,11 @@
 //! A [`NumericsRequest`] holds the granule radius `r`, the material (`alpha_min`, the solid
 //! density `rho_s`, Young's modulus `Y`), the highest physical pressure `P` the scene reaches,
 //! the overlap bound `Pi` and the loading rate; [`NumericsRequest::derive`] turns it into
-//! [`Numerics`]: time step, substeps, contact frequency, force scale, length unit and
-//! corrective-velocity cap. The punch press takes its automatic force scale from
-//! [`force_scale`], and [`CouplingConfig::default()`](crate::CouplingConfig) (force scale 0)
-//! derives its own from the registered granules by the same rule, so there is one rule.
+//! [`Numerics`]: time step, substeps, contact frequency, stiffness scale, length unit and
+//! corrective-velocity cap. The punch press takes its automatic stiffness scale from
+//! [`StiffnessScale::for_granule`], and [`CouplingConfig::default()`](crate::CouplingConfig)
+//! (stiffness scale 0) derives its own from the registered granules by the same rule, so
+//! there is one rule.
 //!
 //! # The rules
 //!
@@ -16,7 +17,7 @@
 //! | granule mass | `m = alpha_min rho_s 4/3 pi r^3` | the mass the plugin gives a granule |
 //! | contact spring | `k = m/2 (2 pi f)^2` | Rapier's spring of natural frequency `f` between two granules (`m_eff = m/2`) |
 //! | overlap bound | `Pi = min(Pi_req, 0.05 / (2 * 4 pi P / Y))` | a granule at the dimensionless pressure `p` overlaps its contacts by about `4 pi p Pi` of its radius (the force `4 pi r^2 s Y p` on springs `k`); the largest contact overlap runs about twice the mean granule's (the default press: 3.2% at 200 MPa against `4 pi p Pi` = 1.6%), and `Pi` is lowered until that stays under 5% at `p = P / Y` |
-//! | force scale | `s = Pi k / (Y r)` | `Pi = s Y r / k` is the overlap, in radii, of a contact carrying `Y r^2`; see "Why these rules" |
+//! | stiffness scale | `s = Pi k / (Y r)` | `Pi = s Y r / k` is the overlap, in radii, of a contact carrying `Y r^2`; see "Why these rules" |
 //! | contact frequency | `f = 1600 Hz x strain rate x sqrt(0.05 / Pi)` | the granules' inertial number at a pressure, `I = (rate / 2 pi f) sqrt(6 / (pi Pi p))`, kept at the default press's (20 /s at 32 kHz) |
 //! | substeps | 4 | two move the press's curve by 8-14% (`docs/convergence.md`) |
 //! | time step | `dt = substeps / (2.5 f)`, at most 1e-3 s | a substep lasts 0.4 of the spring's period: `2 pi f dt / substeps = 0.8 pi = 2.51`, the default press's, where its held curve is converged in `dt` |
@@ -53,10 +54,11 @@
 //! Because contact forces are simulated forces (`s` times the physical ones), a body's weight
 //! and any force an actuator applies must be scaled by `s` too, or they lose their physical
 //! proportion to the contacts: a 1 N actuator applied unscaled pushes like `1 / s` N of
-//! physical force. [`Numerics::to_simulated_force`] and
-//! [`PowderPipeline::to_simulated_force`](crate::PowderPipeline::to_simulated_force) scale
-//! forces in; [`PowderPipeline::physical_force_on`](crate::PowderPipeline::physical_force_on)
-//! reads a collider's load back in newtons. This holds while inertia is negligible
+//! physical force. [`StiffnessScale::simulated_force`] scales forces in (the scale is
+//! [`Numerics::stiffness_scale`], or the pipeline's
+//! [`PowderPipeline::stiffness_scale`](crate::PowderPipeline::stiffness_scale));
+//! [`PowderPipeline::physical_force_on`](crate::PowderPipeline::physical_force_on) reads a
+//! collider's load back in newtons. This holds while inertia is negligible
 //! (quasi-static loading); a body's momentum is not scaled.
 //!
 //! # What a world cannot resolve
@@ -80,10 +82,11 @@
 //! assert_eq!(numbers.contact_frequency_hz, 32_000.0);
 //! assert_eq!(numbers.dt_s, 5e-5);
 //! let world = numbers.world(9.81); // gravity s g
-//! assert!(numerics::check(&request, &world.integration_parameters, numbers.force_scale)?.is_empty());
+//! let s = Some(numbers.stiffness_scale);
+//! assert!(numerics::check(&request, &world.integration_parameters, s)?.is_empty());
 //! // Rapier's defaults: 30 Hz contacts, a 1 m length unit.
 //! let default = rapier_powder::rapier::prelude::IntegrationParameters::default();
-//! assert!(!numerics::check(&request, &default, 0.0)?.is_empty());
+//! assert!(!numerics::check(&request, &default, None)?.is_empty());
 //! # Ok::<(), rapier_powder::PowderError>(())
 //! ```
 
@@ -91,13 +94,14 @@ use std::f64::consts::PI;
 use std::fmt;
 use std::ops::Bound::{Excluded, Included, Unbounded};
 
-use crate::config::{Material, in_range, non_negative, positive};
+use crate::config::{Material, in_range, positive};
 use crate::error::PowderError;
 use crate::rapier::math::Real;
 use crate::rapier::math::Vector;
 use crate::rapier::prelude::{IntegrationParameters, PhysicsWorld, SpringCoefficients};
+pub use crate::stiffness::{StiffnessScale, granule_mass};
 
-/// The overlap bound `Pi = s Y r / k` of the press and of the coupling's automatic force
+/// The overlap bound `Pi = s Y r / k` of the press and of the coupling's automatic stiffness
 /// scale: a contact carrying `Y r^2` overlaps by 5% of the radius, which keeps the default
 /// press's largest overlap at 3.2% at 200 MPa (`docs/validation.md`).
 pub const DEFAULT_OVERLAP_BOUND: f64 = 5e-2;
@@ -154,56 +158,8 @@ pub const CONTACT_DAMPING_RATIO: f64 = 1.0;
 pub const LENGTH_UNIT_FACTOR: f64 = 10.0;
 
 /// Relative slack of [`check`]'s comparisons against the defaults' own values (a time step
-/// rounded to f32, a force scale recomputed from a frequency).
+/// rounded to f32, a stiffness scale recomputed from a frequency).
 const ROUNDING: f64 = 1e-6;
-
-/// The mass of a granule of radius `radius_m` of `material`, kg: `alpha_min rho_s 4/3 pi r^3`.
-pub fn granule_mass(radius_m: f64, material: &Material) -> f64 {
-    material.alpha_min * material.solid_density * 4.0 / 3.0 * PI * radius_m.powi(3)
-}
-
-/// The force scale that gives the overlap bound `overlap_bound` (`Pi = s Y r / k`) to
-/// granules of radius `radius_m` and mass `mass_kg` of modulus `youngs_modulus_pa` on contact
-/// springs of `frequency_hz`: `s = Pi k / (Y r)`, `k = m/2 (2 pi f)^2`.
-pub fn force_scale_of(
-    radius_m: f64,
-    mass_kg: f64,
-    youngs_modulus_pa: f64,
-    frequency_hz: f64,
-    overlap_bound: f64,
-) -> f64 {
-    let k = 0.5 * mass_kg * (2.0 * PI * frequency_hz).powi(2);
-    overlap_bound * k / (youngs_modulus_pa * radius_m)
-}
-
-/// [`force_scale_of`] for a granule of radius `radius_m` of `material` (its mass from
-/// [`granule_mass`]); the press's automatic force scale.
-pub fn force_scale(
-    radius_m: f64,
-    material: &Material,
-    frequency_hz: f64,
-    overlap_bound: f64,
-) -> f64 {
-    let m = granule_mass(radius_m, material);
-    force_scale_of(
-        radius_m,
-        m,
-        material.youngs_modulus,
-        frequency_hz,
-        overlap_bound,
-    )
-}
-
-/// The overlap bound `Pi = s Y r / k` of a world: granules of radius `radius_m` of `material`
-/// at force scale `force_scale` on contact springs of `frequency_hz`.
-pub fn overlap_bound_of(
-    radius_m: f64,
-    material: &Material,
-    frequency_hz: f64,
-    force_scale_used: f64,
-) -> f64 {
-    force_scale_used / force_scale(radius_m, material, frequency_hz, 1.0)
-}
 
 /// The largest contact overlap, over the radius, expected at the physical pressure
 /// `pressure_pa` with the overlap bound `overlap_bound`: `2 x 4 pi (P / Y) Pi`
@@ -337,7 +293,7 @@ impl NumericsRequest {
             contact_frequency_hz: f,
             contact_damping_ratio: CONTACT_DAMPING_RATIO,
             overlap_bound: pi,
-            force_scale: force_scale(r, &self.material, f, pi),
+            stiffness_scale: StiffnessScale::for_granule(r, &self.material, f, pi),
             length_unit_m: length_unit,
             normalized_max_corrective_velocity: cap,
             largest_overlap: largest_overlap(
@@ -365,7 +321,7 @@ pub struct Numerics {
     /// The overlap bound `Pi = s Y r / k` these numbers give.
     pub overlap_bound: f64,
     /// The stiffness scale `s`: a simulated force `F` stands for the physical force `F / s`.
-    pub force_scale: f64,
+    pub stiffness_scale: StiffnessScale,
     /// Rapier's `length_unit`, m: the granule diameter.
     pub length_unit_m: f64,
     /// Rapier's `normalized_max_corrective_velocity` (the cap in m/s is this times the length
@@ -379,7 +335,7 @@ impl Numerics {
     /// Sets these numbers in a world's parameters: `dt`, the substeps, the contact springs
     /// ([`set_contact_frequency`]), the corrective-velocity cap and the length
     /// unit. Gravity is the world's, not a parameter: scale it with
-    /// [`simulated_gravity`](Self::simulated_gravity).
+    /// [`StiffnessScale::simulated_gravity`].
     pub fn apply(&self, params: &mut IntegrationParameters) {
         params.dt = self.dt_s as Real;
         params.num_solver_iterations = self.substeps;
@@ -399,27 +355,11 @@ impl Numerics {
         let mut world = compaction_world(
             self.dt_s as Real,
             self.contact_frequency_hz as Real,
-            self.simulated_gravity(gravity_m_per_s2) as Real,
+            self.stiffness_scale.simulated_gravity(gravity_m_per_s2) as Real,
             self.length_unit_m as Real,
         );
         self.apply(&mut world.integration_parameters);
         world
-    }
-
-    /// A physical force, N, as the simulated force to apply: `s F`.
-    pub fn to_simulated_force(&self, force_n: f64) -> f64 {
-        self.force_scale * force_n
-    }
-
-    /// A simulated force as the physical force it stands for, N: `F / s`.
-    pub fn to_physical_force(&self, simulated: f64) -> f64 {
-        simulated / self.force_scale
-    }
-
-    /// The gravity to give the world for a physical `gravity_m_per_s2`: `s g`, so that weights
-    /// keep their physical proportion to the contact forces.
-    pub fn simulated_gravity(&self, gravity_m_per_s2: f64) -> f64 {
-        self.force_scale * gravity_m_per_s2
     }
 }
 
@@ -507,12 +447,12 @@ impl fmt::Display for Finding {
             Finding::OverlapBound { overlap_bound } => write!(
                 f,
                 "overlap bound Pi = s Y r / k = {overlap_bound:.3e} is past \
-                 {DEFAULT_OVERLAP_BOUND}: lower the force scale or stiffen the contacts"
+                 {DEFAULT_OVERLAP_BOUND}: lower the stiffness scale or stiffen the contacts"
             ),
             Finding::OverlapAtPressure { largest_overlap } => write!(
                 f,
                 "the largest overlap at the highest pressure would be {:.1}% of the radius, \
-                 past {:.0}%: lower the force scale",
+                 past {:.0}%: lower the stiffness scale",
                 100.0 * largest_overlap,
                 100.0 * MAX_OVERLAP
             ),
@@ -537,16 +477,16 @@ impl fmt::Display for Finding {
     }
 }
 
-/// What the world of `params` cannot resolve for the granules of `request`, at the force scale
-/// `force_scale` (0: the coupling's automatic one, which gives [`DEFAULT_OVERLAP_BOUND`]). The
+/// What the world of `params` cannot resolve for the granules of `request`, at the stiffness
+/// scale `stiffness_scale` (`None`: the coupling's automatic one, which gives
+/// [`DEFAULT_OVERLAP_BOUND`]). The
 /// request is validated first; an empty list is a world the defaults would accept.
 pub fn check(
     request: &NumericsRequest,
     params: &IntegrationParameters,
-    force_scale: f64,
+    stiffness_scale: Option<StiffnessScale>,
 ) -> Result<Vec<Finding>, PowderError> {
     request.validate()?;
-    non_negative("coupling.force_scale", force_scale)?;
     let f = params.contact_softness.natural_frequency as f64;
     positive(
         "integration_parameters.contact_softness.natural_frequency",
@@ -569,10 +509,9 @@ pub fn check(
             granule_diameter_m: 2.0 * r,
         });
     }
-    let pi = if force_scale == 0.0 {
-        DEFAULT_OVERLAP_BOUND
-    } else {
-        overlap_bound_of(r, &request.material, f, force_scale)
+    let pi = match stiffness_scale {
+        None => DEFAULT_OVERLAP_BOUND,
+        Some(s) => s.overlap_bound(r, &request.material, f),
     };
     if pi > DEFAULT_OVERLAP_BOUND * (1.0 + ROUNDING) {
         findings.push(Finding::OverlapBound { overlap_bound: pi });

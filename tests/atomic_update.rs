@@ -94,7 +94,7 @@ fn failed_update_changes_nothing(parallel_threshold: usize) {
     let mut w = common::world(1e-3, 200.0, 9.81);
     let floor = common::tube(&mut w, 1.02 * R, 8.0 * R);
     let config = CouplingConfig {
-        force_scale: 1e-5,
+        stiffness_scale: 1e-5,
         parallel_threshold,
         ..common::jammed_coupling()
     };
@@ -211,7 +211,7 @@ fn column_in_a_tube() -> (PhysicsWorld, PowderPipeline, Vec<ColliderHandle>) {
     let mut w = common::world(1e-3, 200.0, 9.81);
     common::tube(&mut w, 1.02 * R, 8.0 * R);
     let config = CouplingConfig {
-        force_scale: 1e-5,
+        stiffness_scale: 1e-5,
         ..common::jammed_coupling()
     };
     let mut powder = PowderPipeline::new(Settings::default(), config).unwrap();

@@ -319,8 +319,8 @@ fn every_out_of_range_scene_field_is_named_with_its_value_and_range() {
             "[1, inf)",
         ),
         (
-            |c| c.coupling.force_scale = -1.0,
-            "coupling.force_scale",
+            |c| c.coupling.stiffness_scale = -1.0,
+            "coupling.stiffness_scale",
             -1.0,
             "(0, inf)",
         ),

@@ -46,7 +46,7 @@ struct Pair {
 fn pair_locked(material: Material, locked: LockedAxes) -> Pair {
     let mut w = common::world(1e-3, 500.0, 0.0);
     let config = CouplingConfig {
-        force_scale: 1e-4,
+        stiffness_scale: 1e-4,
         ..CouplingConfig::default()
     };
     let (mut powder, mat) = common::powder(common::instant_settings(), config, material);

@@ -1,6 +1,6 @@
 //! The compaction curve is converged: on a small tablet, the punch pressure at relative
 //! densities 0.8 and 0.9 changes by less than 5% when the punch travel per step is halved,
-//! likewise when the contact stiffness is doubled at the same force scale (the time step
+//! likewise when the contact stiffness is doubled at the same stiffness scale (the time step
 //! scaled with the contact period, as DEM codes set it: `dt / sqrt 2`, so that a substep
 //! resolves the stiffer spring as it did the default one) and at the same time step, and
 //! when the time step is halved at the same travel per step.
@@ -56,7 +56,7 @@ fn small(seed: u64) -> PressConfig {
 }
 
 /// The contact stiffness times 2 (natural frequency times sqrt 2) at the default scene's
-/// force scale, with the time step scaled with the contact period (`dt / sqrt 2`, so a
+/// stiffness scale, with the time step scaled with the contact period (`dt / sqrt 2`, so a
 /// substep resolves the stiffer spring as it did the default one: `2 pi f dt / substeps`
 /// unchanged, the DEM practice of a time step set as a fraction of `sqrt(m / k)`), at the
 /// same punch speed.

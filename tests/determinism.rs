@@ -8,7 +8,7 @@ use rapier_powder::{CouplingConfig, Material, Settings};
 fn run(parallel: bool) -> Vec<(f64, f64, f64)> {
     let mut w = common::world(5e-4, 400.0, 9.81);
     let config = CouplingConfig {
-        force_scale: 1e-4,
+        stiffness_scale: 1e-4,
         parallel_threshold: if parallel { 0 } else { usize::MAX },
         ..CouplingConfig::default()
     };

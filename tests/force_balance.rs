@@ -14,7 +14,7 @@ fn punch_force_equals_what_the_granules_carry() {
     let g: Real = 9.81;
     let mut w = common::world(5e-4, 400.0, g);
     let config = CouplingConfig {
-        force_scale: 1e-4,
+        stiffness_scale: 1e-4,
         ..CouplingConfig::default()
     };
     let settings = Settings {
@@ -69,7 +69,7 @@ fn soft_contacts_are_reported() {
     for (frequency, expect_warning) in [(30.0, true), (400.0, false)] {
         let mut w = common::world(5e-4, frequency, 9.81);
         let config = CouplingConfig {
-            force_scale: 1e-4,
+            stiffness_scale: 1e-4,
             ..CouplingConfig::default()
         };
         let (mut powder, mat) = common::powder(Settings::default(), config, Material::default());

@@ -19,7 +19,7 @@ struct Press {
 fn press(return_mapping: bool, relief_factor: f64) -> Press {
     let mut w = common::world(5e-4, 400.0, 0.0);
     let config = CouplingConfig {
-        force_scale: 1e-4,
+        stiffness_scale: 1e-4,
         radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
         return_mapping,
         relief_factor,

@@ -8,7 +8,7 @@ use rapier_powder::numerics::{self, Finding, NumericsRequest, Severity};
 use rapier_powder::press::{Loading, PressConfig};
 use rapier_powder::rapier::prelude::*;
 use rapier_powder::scene::BoxBed;
-use rapier_powder::{CouplingConfig, Material, PowderPipeline, Settings};
+use rapier_powder::{CouplingConfig, Material, PowderPipeline, Settings, StiffnessScale};
 
 /// The README's own scene from `request`: its numbers, a world of them (gravity `s g`), a
 /// pipeline with `CouplingConfig::default()` and the request's material registered.
@@ -54,7 +54,10 @@ fn derived_numbers_are_the_default_press_s() {
     assert_eq!(n.contact_frequency_hz, press.numerics.contact_frequency_hz); // 32 kHz
     assert_eq!(n.dt_s, press.numerics.dt_s); // 4 / (2.5 x 32 kHz) = 5e-5 s
     assert_eq!(n.substeps, press.numerics.substeps); // 4
-    assert_eq!(n.force_scale.to_bits(), press.force_scale().to_bits());
+    assert_eq!(
+        n.stiffness_scale.value().to_bits(),
+        press.stiffness_scale().value().to_bits()
+    );
     // The press's length unit, 2e-3 x the mean radius in mm.
     assert_eq!(n.length_unit_m, 2e-3 * press.granules.mean_radius_mm);
     assert_eq!(n.overlap_bound, numerics::DEFAULT_OVERLAP_BOUND);
@@ -64,20 +67,24 @@ fn derived_numbers_are_the_default_press_s() {
     // is 1000.
     let world = n.world(9.81);
     let request = press_request(&press);
-    let findings = numerics::check(&request, &world.integration_parameters, n.force_scale);
+    let findings = numerics::check(
+        &request,
+        &world.integration_parameters,
+        Some(n.stiffness_scale),
+    );
     assert_eq!(findings.unwrap(), vec![]);
     let mut params = world.integration_parameters;
     params.normalized_max_corrective_velocity = 1000.0;
-    let findings = numerics::check(&request, &params, press.force_scale());
+    let findings = numerics::check(&request, &params, Some(press.stiffness_scale()));
     assert_eq!(findings.unwrap(), vec![]);
     // The world's gravity is s g.
     assert_eq!(
         world.gravity.y as f64,
-        -(n.force_scale * 9.81) as Real as f64
+        -n.stiffness_scale.simulated_gravity(9.81) as Real as f64
     );
 }
 
-/// A higher pressure lowers the overlap bound (and the force scale with it) and stiffens the
+/// A higher pressure lowers the overlap bound (and the stiffness scale with it) and stiffens the
 /// contacts to keep the bed as quasi-static; a slower loading softens them.
 #[test]
 fn pressure_and_rate_move_the_numbers() {
@@ -125,12 +132,16 @@ fn a_scene_of_your_own_compacts_within_the_overlap_bound() {
     .build(&mut world, &mut powder, material)
     .unwrap();
     let s = powder
-        .resolve_force_scale(&world.integration_parameters)
+        .resolve_stiffness_scale(&world.integration_parameters)
+        .unwrap()
         .unwrap();
     // The default coupling's scale is the request's, up to the radius's rounding to Real.
-    assert!((s / numbers.force_scale - 1.0).abs() < 1e-6, "{s}");
     assert!(
-        numerics::check(&request, &world.integration_parameters, s)
+        (s.value() / numbers.stiffness_scale.value() - 1.0).abs() < 1e-6,
+        "{s}"
+    );
+    assert!(
+        numerics::check(&request, &world.integration_parameters, Some(s))
             .unwrap()
             .is_empty()
     );
@@ -158,7 +169,7 @@ fn a_scene_of_your_own_compacts_within_the_overlap_bound() {
                 t.max_alpha,
                 report.max_overlap,
                 f,
-                powder.force_scale()
+                powder.stiffness_scale().unwrap().value()
             );
         }
     }
@@ -175,42 +186,48 @@ fn a_scene_of_your_own_compacts_within_the_overlap_bound() {
     // 1.84 mm square (the request's 100 MPa is the highest it reaches).
     let simulated = powder.force_on(bed.punch)[1];
     let physical = powder.physical_force_on(bed.punch)[1];
-    assert_eq!(physical, simulated / s);
+    assert_eq!(physical, s.physical_force(simulated));
     let pressure_mpa = 1e-6 * physical / (2.0 * bed.half_width as f64).powi(2);
     assert!((30.0..150.0).contains(&pressure_mpa), "{pressure_mpa} MPa");
 }
 
-/// `CouplingConfig::default()`'s force scale follows the registered granules and the world's
+/// `CouplingConfig::default()`'s stiffness scale follows the registered granules and the world's
 /// contact frequency; a given scale is kept.
 #[test]
-fn the_automatic_force_scale_follows_the_world() {
+fn the_automatic_stiffness_scale_follows_the_world() {
     let r: Real = 0.01;
     let mut w = common::world(5e-4, 400.0, 0.0);
     let mut powder = PowderPipeline::new(Settings::default(), CouplingConfig::default()).unwrap();
     let material = powder.add_material(Material::default()).unwrap();
     assert_eq!(
         powder
-            .resolve_force_scale(&w.integration_parameters)
+            .resolve_stiffness_scale(&w.integration_parameters)
             .unwrap(),
-        0.0
+        None,
+        "no granule yet"
     );
     let (_, ball) = common::ball(&mut w, r, [0.0, r, 0.0]);
     powder
         .add_granule(ball, material, &mut w.colliders, &mut w.bodies)
         .unwrap();
     let s = powder
-        .resolve_force_scale(&w.integration_parameters)
+        .resolve_stiffness_scale(&w.integration_parameters)
+        .unwrap()
         .unwrap();
     // 0.05 x 0.5 m (2 pi 400 Hz)^2 / (Y r), m = 0.5 x 1560 x 4/3 pi r^3: 1.63e-6.
-    let expected = numerics::force_scale(r as f64, &Material::default(), 400.0, 0.05);
-    assert!((s / expected - 1.0).abs() < 1e-6, "{s} against {expected}");
-    assert_eq!(powder.force_scale(), s);
-    assert_eq!(powder.to_simulated_force(2.0), 2.0 * s);
-    assert_eq!(powder.simulated_gravity(9.81), 9.81 * s);
+    let expected = StiffnessScale::for_granule(r as f64, &Material::default(), 400.0, 0.05);
+    assert!(
+        (s.value() / expected.value() - 1.0).abs() < 1e-6,
+        "{s} against {expected}"
+    );
+    assert_eq!(powder.stiffness_scale(), Some(s));
+    assert_eq!(s.simulated_force(2.0), 2.0 * s.value());
+    assert_eq!(s.simulated_gravity(9.81), 9.81 * s.value());
     // Twice the frequency, four times the spring: four times the scale.
     rapier_powder::numerics::set_contact_frequency(&mut w.integration_parameters, 800.0, 1.0);
     common::step(&mut w, &mut powder);
-    assert!((powder.force_scale() / s - 4.0).abs() < 1e-9);
+    let quadrupled = powder.stiffness_scale().unwrap().value();
+    assert!((quadrupled / s.value() - 4.0).abs() < 1e-9);
     rapier_powder::numerics::set_contact_frequency(&mut w.integration_parameters, 0.0, 1.0);
     let e = powder.update_world(&mut w).unwrap_err();
     assert!(e.to_string().contains("natural_frequency"), "{e}");
@@ -218,9 +235,9 @@ fn the_automatic_force_scale_follows_the_world() {
     let mut fixed = PowderPipeline::new(Settings::default(), common::jammed_coupling()).unwrap();
     assert_eq!(
         fixed
-            .resolve_force_scale(&w.integration_parameters)
+            .resolve_stiffness_scale(&w.integration_parameters)
             .unwrap(),
-        1e-4
+        Some(StiffnessScale::new(1e-4).unwrap())
     );
 }
 
@@ -228,7 +245,7 @@ fn the_automatic_force_scale_follows_the_world() {
 fn the_check_flags_rapier_s_defaults() {
     let request = NumericsRequest::default();
     let rapier_defaults = IntegrationParameters::default(); // 30 Hz, 1/60 s, 1 m
-    let findings = numerics::check(&request, &rapier_defaults, 0.0).unwrap();
+    let findings = numerics::check(&request, &rapier_defaults, None).unwrap();
     for f in &findings {
         eprintln!("{f}");
     }
@@ -240,9 +257,9 @@ fn the_check_flags_rapier_s_defaults() {
         f,
         Finding::SoftContacts { frequency_hz, .. } if *frequency_hz == 30.0
     )));
-    // The force scale of 32 kHz contacts on 30 Hz ones: overlaps of many radii.
-    let s = request.derive().unwrap().force_scale;
-    let findings = numerics::check(&request, &rapier_defaults, s).unwrap();
+    // The stiffness scale of 32 kHz contacts on 30 Hz ones: overlaps of many radii.
+    let s = request.derive().unwrap().stiffness_scale;
+    let findings = numerics::check(&request, &rapier_defaults, Some(s)).unwrap();
     assert!(
         findings
             .iter()
@@ -256,7 +273,7 @@ fn the_check_flags_rapier_s_defaults() {
     // 32 kHz at 1e-3 s steps of 4 substeps: 2 pi f dt / 4 = 50, refused by the press.
     let mut params = request.derive().unwrap().world(0.0).integration_parameters;
     params.dt = 1e-3;
-    let findings = numerics::check(&request, &params, 0.0).unwrap();
+    let findings = numerics::check(&request, &params, None).unwrap();
     let spring = findings
         .iter()
         .find(|f| matches!(f, Finding::UnresolvedSpring { .. }))
@@ -265,7 +282,7 @@ fn the_check_flags_rapier_s_defaults() {
     // Rapier's corrective-velocity cap (3) on the derived world: loaded contacts creep.
     params.dt = 5e-5;
     params.normalized_max_corrective_velocity = 3.0;
-    let findings = numerics::check(&request, &params, 0.0).unwrap();
+    let findings = numerics::check(&request, &params, None).unwrap();
     assert!(matches!(findings[..], [Finding::CorrectiveVelocity { .. }]));
 }
 
@@ -324,13 +341,13 @@ fn bad_requests_name_their_field() {
     for (request, field, value, allowed) in cases {
         let e = request.derive().unwrap_err();
         common::assert_out_of_range_error(&e, field, value, allowed);
-        let e = numerics::check(&request, &IntegrationParameters::default(), 0.0).unwrap_err();
+        let e = numerics::check(&request, &IntegrationParameters::default(), None).unwrap_err();
         common::assert_out_of_range_error(&e, field, value, allowed);
     }
 }
 
 /// The README's own scene with a +-10% spread of radii: the request's radius is the bed's
-/// mean, the automatic force scale is the request's, and `numerics::check` finds nothing.
+/// mean, the automatic stiffness scale is the request's, and `numerics::check` finds nothing.
 /// The scale then stays while granules are added or removed, until asked for again.
 #[test]
 fn a_polydisperse_bed_gets_the_requests_scale_and_an_empty_check() {
@@ -362,14 +379,15 @@ fn a_polydisperse_bed_gets_the_requests_scale_and_an_empty_check() {
         balls.push(ball);
     }
     let s = powder
-        .resolve_force_scale(&world.integration_parameters)
+        .resolve_stiffness_scale(&world.integration_parameters)
+        .unwrap()
         .unwrap();
     assert!(
-        (s / numbers.force_scale - 1.0).abs() < 1e-6,
+        (s.value() / numbers.stiffness_scale.value() - 1.0).abs() < 1e-6,
         "{s} against {}",
-        numbers.force_scale
+        numbers.stiffness_scale
     );
-    let findings = numerics::check(&request, &world.integration_parameters, s).unwrap();
+    let findings = numerics::check(&request, &world.integration_parameters, Some(s)).unwrap();
     assert!(findings.is_empty(), "{findings:?}");
 
     // A ninth, twice as large: the scale stays (it is the first resolve's)...
@@ -380,15 +398,16 @@ fn a_polydisperse_bed_gets_the_requests_scale_and_an_empty_check() {
         .unwrap();
     world.step();
     powder.update_world(&mut world).unwrap();
-    assert_eq!(powder.force_scale(), s);
+    assert_eq!(powder.stiffness_scale(), Some(s));
     world.remove_collider(balls[0]);
     world.step();
     powder.update_world(&mut world).unwrap();
-    assert_eq!(powder.force_scale(), s);
+    assert_eq!(powder.stiffness_scale(), Some(s));
     // ...until asked for again: the mean radius is now larger, and so is the scale (s ~ r^2).
-    powder.rederive_force_scale();
+    powder.rederive_stiffness_scale();
     let again = powder
-        .resolve_force_scale(&world.integration_parameters)
+        .resolve_stiffness_scale(&world.integration_parameters)
+        .unwrap()
         .unwrap();
-    assert!(again > 1.1 * s, "{again} against {s}");
+    assert!(again.value() > 1.1 * s.value(), "{again} against {s}");
 }

@@ -480,7 +480,7 @@ fn elastic_dilation_adds_recovery() {
 fn springback_without_elastic_dilation_vanishes_as_the_contacts_stiffen() {
     // With elastic dilation off the granules give nothing back, so the in-die recovery is the
     // contact springs' (a numerical compliance, not the material's): four times stiffer
-    // contacts at the same force scale (frequency x 2, dt / 2 so a substep resolves them as
+    // contacts at the same stiffness scale (frequency x 2, dt / 2 so a substep resolves them as
     // it does the default ones) must give back well under what the default ones do. Measured on this scene,
     // seeds 1 / 2: 0.49 / 0.53% at the default stiffness, 0.23 / 0.24% at x 4, 0.137 / 0.138%
     // at x 16 (about k^-0.45): "about 0" in the limit of stiff contacts. (The f64 build: 0.50

@@ -70,12 +70,12 @@ fn refuses_what_it_cannot_handle() {
     let e = rapier_powder::PowderPipeline::new(
         Settings::default(),
         CouplingConfig {
-            force_scale: -1.0,
+            stiffness_scale: -1.0,
             ..CouplingConfig::default()
         },
     )
     .unwrap_err();
-    assert!(e.to_string().contains("coupling.force_scale"), "{e}");
+    assert!(e.to_string().contains("coupling.stiffness_scale"), "{e}");
 }
 
 #[test]
@@ -114,7 +114,7 @@ fn non_ball_shapes_scale_uniformly_with_exact_mass() {
             ..Settings::default()
         },
         CouplingConfig {
-            force_scale: 1e-9,
+            stiffness_scale: 1e-9,
             ..CouplingConfig::default()
         },
         Material {

@@ -209,8 +209,8 @@ fn column(shape: &Shape, law_force: LawForce) {
                 info.contact_force
             );
         }
-        let y =
-            powder.material(mat).expect("registered").youngs_modulus * powder.config().force_scale;
+        let y = powder.material(mat).expect("registered").youngs_modulus
+            * powder.config().stiffness_scale;
         let p = info.contact_force / (4.0 * std::f64::consts::PI * info.radius.powi(2) * y);
         assert_relative_eq!(info.p_this, p, max_relative = 1e-12);
         // The shape never changed: the radius is the registration radius.

@@ -61,8 +61,8 @@ fn column(law_force: LawForce) {
             LawForce::Spring => 1e-3 + 2.0 * spring * resolution / expected,
         };
         assert_relative_eq!(info.contact_force, expected, max_relative = tolerance);
-        let y =
-            powder.material(mat).expect("registered").youngs_modulus * powder.config().force_scale;
+        let y = powder.material(mat).expect("registered").youngs_modulus
+            * powder.config().stiffness_scale;
         let p = info.contact_force / (4.0 * std::f64::consts::PI * info.radius.powi(2) * y);
         assert_relative_eq!(info.p_this, p, max_relative = 1e-12);
         assert_relative_eq!(info.pressure.average, p, max_relative = 1e-12);

@@ -11,7 +11,7 @@
 //! | contact frequency `f` | the press's: stiff against a granule's inertia | 32 kHz |
 //! | time step `dt` | `2 pi f dt / substeps = 2.5` (the press's, converged) | 4.97e-5 s |
 //! | contact spring `k` | `0.5 m (2 pi f)^2`, `m` the granule's mass | 1.8e3 N/m |
-//! | force scale `s` | the overlap bound `Pi = s Y r / k = 0.05` | 3.7e-5 |
+//! | stiffness scale `s` | the overlap bound `Pi = s Y r / k = 0.05` | 3.7e-5 |
 //! | length unit | the granule diameter | 0.6 mm |
 //! | gravity | real (9.81 m/s^2) with the law frozen while the layer settles, then `s g` | |
 //! | the roller's load | simulated force `s q L`, `q` the physical line load, `L` the roller's length | |
@@ -34,7 +34,9 @@ use std::f64::consts::PI;
 
 use rapier_powder::numerics;
 use rapier_powder::rapier::prelude::*;
-use rapier_powder::{CouplingConfig, Material, PowderPipeline, RadiusMapping, Settings};
+use rapier_powder::{
+    CouplingConfig, Material, PowderPipeline, RadiusMapping, Settings, StiffnessScale,
+};
 
 /// The material file the scene's granules are made of (MCC-like).
 pub const MATERIAL_FILE: &str = concat!(
@@ -45,7 +47,7 @@ pub const MATERIAL_FILE: &str = concat!(
 /// Real gravity, m/s^2.
 const G: f64 = 9.81;
 
-/// The overlap bound `Pi = s Y r / k` the force scale is chosen for (the press's).
+/// The overlap bound `Pi = s Y r / k` the stiffness scale is chosen for (the press's).
 pub const OVERLAP_BOUND: f64 = 0.05;
 
 /// Contact frequency while the layer settles under real gravity, Hz (the press's fill: soft
@@ -70,8 +72,8 @@ pub struct Numerics {
     pub substeps: usize,
     /// Contact spring frequency `f`, Hz.
     pub contact_frequency_hz: f64,
-    /// Force scale `s`: simulated force = `s` x physical force.
-    pub force_scale: f64,
+    /// Stiffness scale `s`: simulated force = `s` x physical force.
+    pub stiffness_scale: StiffnessScale,
     /// Rapier's length unit, m: the granule diameter.
     pub length_unit_m: f64,
     /// A granule's contact spring `k = 0.5 m (2 pi f)^2`, N/m.
@@ -79,8 +81,8 @@ pub struct Numerics {
 }
 
 /// The numbers for granules of radius `radius_m` of `material` on contact springs of
-/// `frequency_hz`, by `rapier_powder::numerics`' rules: `k = 0.5 m (2 pi f)^2`, the force
-/// scale from the overlap bound `s = Pi k / (Y r)` ([`numerics::force_scale`]), the time step
+/// `frequency_hz`, by `rapier_powder::numerics`' rules: `k = 0.5 m (2 pi f)^2`, the stiffness
+/// scale from the overlap bound `s = Pi k / (Y r)` ([`StiffnessScale::for_granule`]), the time step
 /// from `2 pi f dt / substeps = 2.5` at four substeps, the length unit the diameter.
 pub fn numerics(
     radius_m: f64,
@@ -95,7 +97,12 @@ pub fn numerics(
         dt_s: 2.5 * substeps as f64 / (2.0 * PI * frequency_hz),
         substeps,
         contact_frequency_hz: frequency_hz,
-        force_scale: numerics::force_scale(radius_m, material, frequency_hz, overlap_bound),
+        stiffness_scale: StiffnessScale::for_granule(
+            radius_m,
+            material,
+            frequency_hz,
+            overlap_bound,
+        ),
         length_unit_m: 2.0 * radius_m,
         contact_stiffness_n_per_m: k,
     }
@@ -367,7 +374,7 @@ impl Roller {
             "use_hardening exponential elastic_dilation yes alpha_relaxation_time 0 pressure_avg_time 0",
         )?;
         let coupling = CouplingConfig {
-            force_scale: numerics.force_scale,
+            stiffness_scale: numerics.stiffness_scale.value(),
             // The press's mapping: the bed's ball fraction stays near 0.5 as granules shrink.
             radius_mapping: RadiusMapping::Jammed { phi_jam: 0.45 },
             ..CouplingConfig::default()
@@ -560,7 +567,7 @@ impl Roller {
         let ip = &mut self.world.integration_parameters;
         ip.dt = n.dt_s as Real;
         rapier_powder::numerics::set_contact_frequency(ip, n.contact_frequency_hz, 1.0);
-        self.world.gravity = Vector::new(0.0, -(G * n.force_scale) as Real, 0.0);
+        self.world.gravity = Vector::new(0.0, -n.stiffness_scale.simulated_gravity(G) as Real, 0.0);
         for &c in self.powder.colliders() {
             if let Some(b) = self.world.colliders[c].parent() {
                 let body = &mut self.world.bodies[b];
@@ -596,7 +603,9 @@ impl Roller {
             self.drive(target, speed);
             self.advance()?;
             let (_, c) = self.roller.expect("placed");
-            let reaction = self.powder.impulse_force_on(c)[1] / n.force_scale;
+            let reaction = n
+                .stiffness_scale
+                .physical_force(self.powder.impulse_force_on(c)[1]);
             self.roll_reaction.0 += reaction;
             self.roll_reaction.1 += 1;
             self.rolled_to_m = self.rolled_to_m.max(self.roller_centre()[0]);
@@ -667,7 +676,10 @@ impl Roller {
     fn drive(&mut self, target_x: f64, speed: f64) {
         let Some((b, _)) = self.roller else { return };
         let s = &self.scene;
-        let load = s.line_load_n_per_mm * s.roller_length_mm * self.numerics.force_scale;
+        let load = self
+            .numerics
+            .stiffness_scale
+            .simulated_force(s.line_load_n_per_mm * s.roller_length_mm);
         let body = &mut self.world.bodies[b];
         let m = body.mass() as f64;
         let w = 2.0 * PI * DRIVE_HZ;
@@ -690,9 +702,8 @@ impl Roller {
     /// impulses, as `Summary::roller_mean_reaction_n_per_mm`).
     pub fn roller_reaction_n_per_mm(&self) -> f64 {
         self.roller.map_or(0.0, |(_, c)| {
-            self.powder.impulse_force_on(c)[1]
-                / self.numerics.force_scale
-                / self.scene.roller_length_mm
+            let reaction = self.powder.impulse_force_on(c)[1];
+            self.numerics.stiffness_scale.physical_force(reaction) / self.scene.roller_length_mm
         })
     }
 

@@ -62,7 +62,7 @@
 //! | `dt_half` | `numerics.dt_s` / 2 by [`PressConfig::scale_time_step`]: start, deceleration, hold and dwell steps x 2 and the approach's last travel per step / 2, every phase as long in time at the same speed (so the travel per step halves too) |
 //! | `substeps_2`, `substeps_8` | `numerics.substeps` 2 / 8 (Rapier's solver iterations, `num_solver_iterations`) |
 //! | `pgs_iterations_4` | `numerics.pgs_iterations` 4 (Rapier's `num_internal_pgs_iterations`, 1 by default: Gauss-Seidel iterations within a substep) |
-//! | `stiffness_x2`, `stiffness_half` | `numerics.contact_frequency_hz` x / / sqrt 2 (contact stiffness x 2 / / 2) at the `default` run's force scale |
+//! | `stiffness_x2`, `stiffness_half` | `numerics.contact_frequency_hz` x / / sqrt 2 (contact stiffness x 2 / / 2) at the `default` run's stiffness scale |
 //! | `granules_150`, `granules_600` | fewer / more granules of the same sizes in the same die (the die raised if the loose column needs it; a count the die refuses is replaced by the nearest one it accepts, and the row named after it) |
 //! | `pressure_avg_1ms`, `relaxation_1ms` | `settings.pressure_avg_time` / `settings.alpha_relaxation_time` 1e-3 s (without `slow_compression` the relaxation time limits only the elastic dilation) |
 //! | `slow_compression_1ms`, `slow_compression_10ms` | `settings.slow_compression` yes with `alpha_relaxation_time` 1e-3 / 1e-2 s: alpha follows its target by at most `dt / alpha_relaxation_time` a step, compacting too |
@@ -211,13 +211,13 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         measured
             .iter()
             .find(|m| m.name == name)
-            .map(|m| m.outcome.force_scale)
+            .map(|m| m.outcome.stiffness_scale)
     };
     if let Some(s) = scale_of("default") {
         for name in ["stiffness_x2", "stiffness_half"] {
             if let Some(k) = scale_of(name) {
                 notes.push(format!(
-                    "{name}: force scale {k:.6e} against the default run's {s:.6e} ({})",
+                    "{name}: stiffness scale {k:.6e} against the default run's {s:.6e} ({})",
                     if k == s { "equal" } else { "DIFFERENT" }
                 ));
             }

@@ -56,7 +56,7 @@ pub struct TableRow {
     pub combined_err_pct: Option<f64>,
     pub max_punch_pressure_mpa: f64,
     pub final_relative_density: f64,
-    pub force_scale: f64,
+    pub stiffness_scale: f64,
 }
 
 pub fn table_rows(measured: &[Measured], target_mpa: f64) -> Vec<TableRow> {
@@ -120,7 +120,7 @@ pub fn table_rows(measured: &[Measured], target_mpa: f64) -> Vec<TableRow> {
                 combined_err_pct: combined,
                 max_punch_pressure_mpa: o.max_punch_pressure_mpa,
                 final_relative_density: o.final_relative_density,
-                force_scale: o.force_scale,
+                stiffness_scale: o.stiffness_scale,
             }
         })
         .collect()

@@ -87,9 +87,9 @@ pub fn variants(base: &PressConfig) -> Vec<Variant> {
             p.stop_tolerance
         )
     };
-    // The default run's force scale (from the overlap bound when the scene says 0), which
+    // The default run's stiffness scale (from the overlap bound when the scene says 0), which
     // the stiffness variants keep.
-    let scale = base.force_scale();
+    let scale = base.stiffness_scale().value();
     let f = base.numerics.contact_frequency_hz;
     let sqrt2 = 2f64.sqrt();
 
@@ -155,7 +155,7 @@ pub fn variants(base: &PressConfig) -> Vec<Variant> {
         Variant::new(
             "stiffness_x2",
             format!(
-                "contact frequency {:.0} Hz (k x 2), force_scale {scale:.4e}",
+                "contact frequency {:.0} Hz (k x 2), stiffness_scale {scale:.4e}",
                 f * sqrt2
             ),
             |c| c.scale_contact_stiffness(2.0, false),
@@ -163,12 +163,12 @@ pub fn variants(base: &PressConfig) -> Vec<Variant> {
         Variant::new(
             "stiffness_half",
             format!(
-                "contact frequency {:.0} Hz (k / 2), force_scale {scale:.4e}",
+                "contact frequency {:.0} Hz (k / 2), stiffness_scale {scale:.4e}",
                 f / sqrt2
             ),
             move |c| {
                 c.numerics.contact_frequency_hz /= sqrt2;
-                c.coupling.force_scale = scale;
+                c.coupling.stiffness_scale = scale;
             },
         ),
     ];

@@ -25,7 +25,7 @@
 //! rearrangement as shear and break; measured, the default scene broke 95% of its bonds so,
 //! and bonds set by contacts that opened mid-stroke held the bed 3.5% less dense at 100 MPa).
 //!
-//! `s` is the force scale (`CouplingConfig::force_scale`): a bond breaks at the physical
+//! `s` is the stiffness scale (`CouplingConfig::stiffness_scale`): a bond breaks at the physical
 //! force `sigma_b A_ij`, which the simulation carries as `s sigma_b A_ij`, as it carries every
 //! contact force. A broken bond stays broken: its pair bonds again only once `omega_ij` passes
 //! the pair's largest `omega_ij` at the break by 1% (new compaction, "new pressure"), not on
@@ -288,8 +288,8 @@ pub(crate) struct BondContext<'a> {
     pub(crate) dt: f64,
     /// [`BOND_SETTLE_S`] in updates of this step.
     pub(crate) settle_updates: u64,
-    /// The force scale `s`.
-    pub(crate) force_scale: f64,
+    /// The stiffness scale `s`.
+    pub(crate) stiffness_scale: f64,
 }
 
 impl BondNetwork {
@@ -307,15 +307,15 @@ impl BondNetwork {
         self.breaks_of.get(&key_of(collider)).copied().unwrap_or(0)
     }
 
-    pub(crate) fn infos(&self, force_scale: f64) -> impl Iterator<Item = BondInfo> + '_ {
+    pub(crate) fn infos(&self, stiffness_scale: f64) -> impl Iterator<Item = BondInfo> + '_ {
         self.bonds.iter().map(move |b| BondInfo {
             colliders: b.colliders,
             joint: b.set.as_ref().map(|s| s.joint),
             area_m2: b.area,
             strength_pa: b.strength,
             breaking_force_n: b.strength * b.area,
-            tension_n: b.tension / force_scale,
-            shear_n: b.shear / force_scale,
+            tension_n: b.tension / stiffness_scale,
+            shear_n: b.shear / stiffness_scale,
         })
     }
 
@@ -457,7 +457,7 @@ impl BondNetwork {
             0.0
         };
         let shear = (joint.impulses[1] as f64).hypot(joint.impulses[2] as f64) * per_substep;
-        let breaking = cx.force_scale * bond.strength * area;
+        let breaking = cx.stiffness_scale * bond.strength * area;
         if tension > breaking {
             return Err(BondBreak::Tension);
         }

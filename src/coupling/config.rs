@@ -1,4 +1,4 @@
-//! The coupling's own knobs, their validation, and the automatic force scale.
+//! The coupling's own knobs, their validation, and the automatic stiffness scale.
 
 use serde::{Deserialize, Serialize};
 
@@ -6,8 +6,9 @@ use super::PowderPipeline;
 use super::contact_forces::LawForce;
 use crate::config::{non_negative, out_of_range, positive};
 use crate::error::PowderError;
-use crate::numerics::{DEFAULT_OVERLAP_BOUND, MAX_OVERLAP, Numerics, force_scale_of};
+use crate::numerics::{DEFAULT_OVERLAP_BOUND, MAX_OVERLAP, Numerics};
 use crate::rapier::prelude::IntegrationParameters;
+use crate::stiffness::StiffnessScale;
 
 /// The default radius mapping's jamming fraction, [`RadiusMapping::Jammed`]'s `phi_jam`: 0.45,
 /// below the ball solid fraction a bed of balls keeps under load, so that the bed reaches
@@ -79,10 +80,12 @@ pub struct CouplingConfig {
     /// with `Pi` 0.05, `k = m/2 (2 pi f)^2`, `r` the granules' mean initial radius, `m` the
     /// mass of a granule of that radius, `Y` their mean modulus, `f` the world's
     /// `contact_softness.natural_frequency`; it is kept while granules come and go
-    /// ([`PowderPipeline::resolve_force_scale`]; [`PowderPipeline::force_scale`] reads the
+    /// ([`PowderPipeline::resolve_stiffness_scale`]; [`PowderPipeline::stiffness_scale`] reads the
     /// one in use). Defaults to 0: overlaps near
     /// `4 pi p Pi` of the radius at any granule size, where a fixed scale fits one size.
-    pub force_scale: f64,
+    /// Read from files also as `force_scale`.
+    #[serde(alias = "force_scale")]
+    pub stiffness_scale: f64,
     /// Alpha to effective contact radius. Defaults to `Jammed { phi_jam: 0.45 }`
     /// ([`DEFAULT_PHI_JAM`]), which reaches tablet densities; balls shrinking by volume
     /// ([`RadiusMapping::Volume`]) jam below a relative density of 0.64.
@@ -125,7 +128,7 @@ pub struct CouplingConfig {
 impl Default for CouplingConfig {
     fn default() -> Self {
         CouplingConfig {
-            force_scale: 0.0,
+            stiffness_scale: 0.0,
             radius_mapping: RadiusMapping::Jammed {
                 phi_jam: DEFAULT_PHI_JAM,
             },
@@ -143,8 +146,8 @@ impl CouplingConfig {
     /// Checks every field; the first one out of range is the error.
     pub fn validate(&self) -> Result<(), PowderError> {
         // 0 is the automatic scale; any other value must be a scale.
-        if self.force_scale != 0.0 {
-            positive("coupling.force_scale", self.force_scale)?;
+        if self.stiffness_scale != 0.0 {
+            positive("coupling.stiffness_scale", self.stiffness_scale)?;
         }
         non_negative("coupling.resize_tolerance", self.resize_tolerance)?;
         if !(self.relief_factor > 0.0 && self.relief_factor <= 1.0) {
@@ -160,38 +163,38 @@ impl CouplingConfig {
 }
 
 impl PowderPipeline {
-    /// With the automatic force scale ([`CouplingConfig::force_scale`] 0 at construction),
-    /// derives it from the registered granules and the contact frequency of `params`
-    /// (`contact_softness.natural_frequency`), and returns it; with a given scale, returns
-    /// that. Every update does this first; call it after registering the granules to read the
-    /// scale before the first step (to scale gravity or an actuator's force). With no granule
-    /// registered the scale is left as it was (0 before any).
+    /// The stiffness scale of this pipeline, derived first if it is automatic
+    /// ([`CouplingConfig::stiffness_scale`] 0 at construction) from the registered granules
+    /// and the contact frequency of `params` (`contact_softness.natural_frequency`). Every
+    /// update does this first; call it after registering the granules to read the scale
+    /// before the first step (to scale gravity or an actuator's force). `None`: automatic,
+    /// and no granule registered yet.
     ///
-    /// The rule is [`numerics::force_scale`](crate::numerics::force_scale) for the granule of
-    /// the registered granules' mean radius (their radius at registration; for a non-ball the
-    /// equal-volume one), mean `alpha_min rho_s` and mean modulus, at
-    /// [`DEFAULT_OVERLAP_BOUND`]: a `NumericsRequest` whose `radius_m` is the bed's mean
-    /// radius derives the same scale. It is derived once, at the first call with granules,
-    /// and kept while granules are added or removed (a scale that moved would change what
-    /// every contact force stands for mid-run); a new contact frequency derives it again, as
-    /// does [`PowderPipeline::rederive_force_scale`].
+    /// The rule is [`StiffnessScale::for_overlap_bound`] for the granule of the registered
+    /// granules' mean radius (their radius at registration; for a non-ball the equal-volume
+    /// one), mean `alpha_min rho_s` and mean modulus, at [`DEFAULT_OVERLAP_BOUND`]: a
+    /// `NumericsRequest` whose `radius_m` is the bed's mean radius derives the same scale.
+    /// It is derived once, at the first call with granules, and kept while granules are
+    /// added or removed (a scale that moved would change what every contact force stands for
+    /// mid-run); a new contact frequency derives it again, as does
+    /// [`PowderPipeline::rederive_stiffness_scale`].
     ///
     /// Errors: a contact frequency that is not > 0 while granules are registered.
-    pub fn resolve_force_scale(
+    pub fn resolve_stiffness_scale(
         &mut self,
         params: &IntegrationParameters,
-    ) -> Result<f64, PowderError> {
-        if !self.auto_force_scale || self.table.handles.is_empty() {
-            return Ok(self.config.force_scale);
+    ) -> Result<Option<StiffnessScale>, PowderError> {
+        if !self.auto_stiffness_scale || self.table.handles.is_empty() {
+            return Ok(self.stiffness_scale());
         }
         let f = params.contact_softness.natural_frequency as f64;
         positive(
-            "integration_parameters.contact_softness.natural_frequency (the automatic force \
-             scale)",
+            "integration_parameters.contact_softness.natural_frequency (the automatic \
+             stiffness scale)",
             f,
         )?;
         if self.auto_scale_at_hz == Some(f) {
-            return Ok(self.config.force_scale);
+            return Ok(self.stiffness_scale());
         }
         // The granule of the mean radius (at registration), of the granules' mean
         // `alpha_min rho_s` and modulus: the one a `NumericsRequest` of that radius describes.
@@ -205,26 +208,28 @@ impl PowderPipeline {
         let n = self.table.handles.len() as f64;
         let r = radius / n;
         let mass = density / n * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
-        self.config.force_scale = force_scale_of(r, mass, modulus / n, f, DEFAULT_OVERLAP_BOUND);
+        let scale =
+            StiffnessScale::for_overlap_bound(r, mass, modulus / n, f, DEFAULT_OVERLAP_BOUND);
+        self.config.stiffness_scale = scale.value();
         self.auto_scale_at_hz = Some(f);
-        Ok(self.config.force_scale)
+        Ok(Some(scale))
     }
 
-    /// Forgets the automatic force scale: the next update (or
-    /// [`PowderPipeline::resolve_force_scale`]) derives it again from the granules registered
+    /// Forgets the automatic stiffness scale: the next update (or
+    /// [`PowderPipeline::resolve_stiffness_scale`]) derives it again from the granules registered
     /// then. Nothing with a given scale.
-    pub fn rederive_force_scale(&mut self) {
+    pub fn rederive_stiffness_scale(&mut self) {
         self.auto_scale_at_hz = None;
     }
 }
 
 impl Numerics {
-    /// The coupling's default knobs with this force scale pinned (the default's automatic
+    /// The coupling's default knobs with this stiffness scale pinned (the default's automatic
     /// scale comes out the same for granules of the request's radius, up to the radius's
     /// rounding to Rapier's `Real`). Defined with the coupling, which builds on the numbers.
     pub fn coupling(&self) -> CouplingConfig {
         CouplingConfig {
-            force_scale: self.force_scale,
+            stiffness_scale: self.stiffness_scale.value(),
             ..CouplingConfig::default()
         }
     }

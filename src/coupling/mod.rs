@@ -65,7 +65,7 @@
 //! |---|---|---|
 //! | `f_ij . n_ij`, the contact forces of the step | by default the contact springs' elastic force `k_ij delta_ij` ([`LawForce::Spring`]); the solver's impulse over the step divided by `dt` with [`LawForce::Impulse`] | the two agree at rest (a resting column reads its weight either way); while the bed is squeezed the impulse also carries the dashpot's share, under which the rate-independent law would compact granules (docs/coupling.md, "Why the spring reading") |
 //! | `f_ij` from every contact partner | walls and punches read the same way, with `m_eff` the granule's mass | one reading for every contact |
-//! | Young's modulus `Y` | the numerical modulus `s Y` ([`CouplingConfig::force_scale`]) | see "Stiffness scale" below |
+//! | Young's modulus `Y` | the numerical modulus `s Y` ([`CouplingConfig::stiffness_scale`]) | see "Stiffness scale" below |
 //! | the law fed the pressure of the step | the coupled update above; [`CouplingConfig::return_mapping`] `false` feeds the measured pressure | the shrink relieves the contacts within the step |
 //! | `r` in `4 pi r^2 Y`: the particle's radius | the law's radius `r0 (alpha_min / alpha)^beta`, which the collider holds within [`CouplingConfig::resize_tolerance`], not the radius of the granule's volume `r0 (alpha_min / alpha)^(1/3)` | the contacts press on the collider's surface, and the Love-Weber mean stress of the bed is `Y phi <p>` with `phi` the colliders' volume fraction only when `p` uses their radius (docs/coupling.md, "Which radius the pressure uses"); with `beta > 1/3` it reads `(alpha / alpha_min)^(2 beta - 2/3)` times the volume radius's pressure: 1.57 at alpha 0.9 for `alpha_min` 0.5 and the default `beta` 0.717, and a material calibrated through the press carries it |
 //! | no statement on how a particle's size follows `alpha` | effective radius `r0 (alpha_min / alpha)^beta` ([`RadiusMapping`]), mass fixed | rigid balls shrinking by volume jam near a solid fraction of 0.55-0.64; [`RadiusMapping::Jammed`] lets the bed reach full density |
@@ -74,8 +74,8 @@
 //!
 //! Rapier's contact stiffness comes from mass and natural frequency, not from a modulus.
 //! Keeping overlaps small at the loads the law needs takes a numerical modulus far below the
-//! material's: the pressure is computed with `s Y` where `s = force_scale`
-//! ([`CouplingConfig::force_scale`]), and all contact forces of the simulation then stand for
+//! material's: the pressure is computed with `s Y` where `s = stiffness_scale`
+//! ([`CouplingConfig::stiffness_scale`]), and all contact forces of the simulation then stand for
 //! physical forces `F / s`. Physical stresses are `p Y`. This holds while inertia is
 //! negligible (quasi-static compaction), and gravity must be scaled by `s` too (or the law
 //! frozen while a bed settles under real gravity: [`PowderPipeline::set_frozen`]).
@@ -165,10 +165,10 @@ struct MaterialEntry {
 pub struct PowderPipeline {
     settings: Settings,
     config: CouplingConfig,
-    /// Whether `config.force_scale` is derived at each update (it was 0 at construction).
-    auto_force_scale: bool,
+    /// Whether `config.stiffness_scale` is derived at each update (it was 0 at construction).
+    auto_stiffness_scale: bool,
     /// The contact frequency (Hz) the automatic scale was last derived at; `None` before the
-    /// first derivation and after [`PowderPipeline::rederive_force_scale`].
+    /// first derivation and after [`PowderPipeline::rederive_stiffness_scale`].
     auto_scale_at_hz: Option<f64>,
     materials: Vec<MaterialEntry>,
     frozen: bool,
@@ -218,7 +218,7 @@ impl PowderPipeline {
         config.validate()?;
         Ok(PowderPipeline {
             settings,
-            auto_force_scale: config.force_scale == 0.0,
+            auto_stiffness_scale: config.stiffness_scale == 0.0,
             auto_scale_at_hz: None,
             config,
             materials: Vec::new(),
@@ -245,7 +245,7 @@ impl PowderPipeline {
         &self.settings
     }
 
-    /// The coupling knobs (with the automatic force scale, `force_scale` is the one the last
+    /// The coupling knobs (with the automatic stiffness scale, `stiffness_scale` is the one the last
     /// update used).
     pub fn config(&self) -> &CouplingConfig {
         &self.config
@@ -409,7 +409,7 @@ impl PowderPipeline {
             None if bonding => return Err(PowderError::BondsNeedJoints),
             joints => joints,
         };
-        self.resolve_force_scale(params)?;
+        self.resolve_stiffness_scale(params)?;
         // One pass over the granule colliders: the refresh also finds removed ones, which
         // are dropped once the update has committed (a removed granule's law is not run).
         let all_present = self.refresh_reach(colliders)?;
@@ -615,7 +615,7 @@ impl PowderPipeline {
             substeps_over_dt: params.num_solver_iterations.max(1) as f64 / params.dt as f64,
             dt: params.dt as f64,
             settle_updates: (bonds::BOND_SETTLE_S / params.dt as f64).round() as u64,
-            force_scale: self.config.force_scale,
+            stiffness_scale: self.config.stiffness_scale,
         }
     }
 
@@ -718,7 +718,7 @@ impl PowderPipeline {
         let (radius, r0, law_radius) = (&self.table.radius, &self.table.r0, &self.table.law_radius);
         let (state, p_this) = (&self.table.state, &self.table.p_this);
         let (material_of, handles) = (&self.table.material_of, &self.table.handles);
-        let scale = self.config.force_scale;
+        let scale = self.config.stiffness_scale;
         let return_mapping = self.config.return_mapping;
         let work = |(i, (next, p_next)): (usize, (&mut GranuleState, &mut f64))| {
             *next = state[i];

@@ -1,5 +1,5 @@
 //! The plugin's read-only queries: per granule, per boundary collider, for the whole set, and
-//! the force scale between simulated and physical forces.
+//! the stiffness scale between simulated and physical forces.
 
 use super::bonds::{BondInfo, largest_cluster};
 use super::{GranuleInfo, MaterialId, PowderPipeline, StepReport, Totals, UpdateTimings};
@@ -7,6 +7,7 @@ use crate::coupling::contact_forces::BoundaryForce;
 use crate::law::GranuleState;
 use crate::rapier::dynamics::RigidBodySet;
 use crate::rapier::geometry::{ColliderHandle, ColliderSet};
+use crate::stiffness::StiffnessScale;
 
 impl PowderPipeline {
     /// Number of granules.
@@ -36,7 +37,7 @@ impl PowderPipeline {
 
     /// The standing bonds as the last update read them (none unless a material bonds).
     pub fn bonds(&self) -> impl Iterator<Item = BondInfo> + '_ {
-        self.bonds.infos(self.config.force_scale)
+        self.bonds.infos(self.config.stiffness_scale)
     }
 
     /// How many bonds the collider's granule has lost (broken or removed) since the start.
@@ -131,34 +132,21 @@ impl PowderPipeline {
     }
 
     /// The physical force the granules exerted on one non-granule collider at the last
-    /// update, N: [`force_on`](Self::force_on) over the force scale `s`.
+    /// update, N: [`force_on`](Self::force_on) over the stiffness scale `s` (zero before the
+    /// first update, which reads no force).
     pub fn physical_force_on(&self, collider: ColliderHandle) -> [f64; 3] {
-        self.force_on(collider).map(|f| self.to_physical_force(f))
+        match self.stiffness_scale() {
+            Some(s) => self.force_on(collider).map(|f| s.physical_force(f)),
+            None => [0.0; 3],
+        }
     }
 
-    /// The stiffness scale `s` in use: [`CouplingConfig::force_scale`](super::CouplingConfig::force_scale),
+    /// The stiffness scale `s` in use: [`CouplingConfig::stiffness_scale`](super::CouplingConfig::stiffness_scale),
     /// or with the automatic scale the one the last update (or
-    /// [`resolve_force_scale`](Self::resolve_force_scale)) derived, 0 before.
-    pub fn force_scale(&self) -> f64 {
-        self.config.force_scale
-    }
-
-    /// A physical force, N (an actuator's, a body's weight), as the simulated force to apply:
-    /// `s F`. Contact forces are simulated forces, so a force applied unscaled weighs `1 / s`
-    /// times too much against them.
-    pub fn to_simulated_force(&self, force_n: f64) -> f64 {
-        self.force_scale() * force_n
-    }
-
-    /// A simulated force as the physical force it stands for, N: `F / s`.
-    pub fn to_physical_force(&self, simulated: f64) -> f64 {
-        simulated / self.force_scale()
-    }
-
-    /// The world gravity for a physical `gravity_m_per_s2`: `s g`, so that weights keep their
-    /// physical proportion to the contact forces.
-    pub fn simulated_gravity(&self, gravity_m_per_s2: f64) -> f64 {
-        self.force_scale() * gravity_m_per_s2
+    /// [`resolve_stiffness_scale`](Self::resolve_stiffness_scale)) derived; `None` before.
+    /// Its conversions scale forces and gravity in and read forces out.
+    pub fn stiffness_scale(&self) -> Option<StiffnessScale> {
+        StiffnessScale::new(self.config.stiffness_scale).ok()
     }
 
     /// Whole-set figures.

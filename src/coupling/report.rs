@@ -30,7 +30,7 @@ pub struct StepReport {
     /// Mean overlap of the granule contacts relative to radius.
     pub mean_overlap: f64,
     /// Set when `max_overlap` exceeds the configured bound: the compact's geometry is then
-    /// dominated by contact softness (raise the contact frequency or lower `force_scale`).
+    /// dominated by contact softness (raise the contact frequency or lower `stiffness_scale`).
     pub overlap_warning: Option<OverlapWarning>,
     /// Bonds standing, formed and broken ([`crate::coupling::bonds`]); all zero when no
     /// material bonds.
@@ -42,7 +42,7 @@ pub struct StepReport {
 /// clock: the plugin's cost per phase, to set against Rapier's step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct UpdateTimings {
-    /// Step 1: granule centres and reaches, and the force scale when it is derived.
+    /// Step 1: granule centres and reaches, and the stiffness scale when it is derived.
     pub refresh: Duration,
     /// Step 2: the contact forces read into per-granule sums.
     pub gather: Duration,
@@ -96,7 +96,7 @@ pub struct GranuleInfo {
     /// Current effective radius of the collider, m.
     pub radius: f64,
     /// Sum of the normal contact forces gathered last update, N (simulated, not divided by
-    /// the force scale).
+    /// the stiffness scale).
     pub contact_force: f64,
     /// Mass, kg (fixed at registration).
     pub mass: f64,

@@ -11,6 +11,7 @@ use super::record::PressRow;
 use crate::coupling::{MaterialId, PowderPipeline};
 use crate::error::PowderError;
 use crate::rng::SplitMix;
+use crate::stiffness::StiffnessScale;
 
 /// Handles of the press's bodies.
 #[derive(Debug, Clone)]
@@ -31,8 +32,8 @@ pub struct Press {
     /// The powder plugin.
     pub powder: PowderPipeline,
     pub(super) parts: Parts,
-    /// The force scale `s`.
-    pub(super) scale: f64,
+    /// The stiffness scale `s`.
+    pub(super) scale: StiffnessScale,
     pub(super) bore_radius: f64,
     /// The excluded layer, m: the die's surfaces stand this far outside the nominal die
     /// ([`DieConfig::excluded_layer_radii`](super::DieConfig::excluded_layer_radii)).
@@ -270,8 +271,8 @@ impl Press {
     pub fn new(config: PressConfig) -> Result<Press, PowderError> {
         config.validate()?;
         let mut coupling = config.coupling;
-        coupling.force_scale = config.force_scale();
-        let scale = coupling.force_scale;
+        let scale = config.stiffness_scale();
+        coupling.stiffness_scale = scale.value();
         let mut powder = PowderPipeline::new(config.settings, coupling)?;
         let material = powder.add_material(config.material)?;
         let mut world = fill_world(&config);
@@ -368,8 +369,8 @@ impl Press {
         &self.diametral_rows
     }
 
-    /// The force scale in use.
-    pub fn force_scale(&self) -> f64 {
+    /// The stiffness scale in use.
+    pub fn stiffness_scale(&self) -> StiffnessScale {
         self.scale
     }
 
@@ -465,7 +466,9 @@ impl Press {
     /// rest, so a held punch carries exactly the applied force.
     pub(super) fn make_upper_dynamic(&mut self, target_pressure_mpa: f64, ramp_s: f64) {
         let m = self.powder.totals().mass;
-        let f = target_pressure_mpa * 1e6 * self.bore_area * self.scale;
+        let f = self
+            .scale
+            .simulated_force(target_pressure_mpa * 1e6 * self.bore_area);
         let height = (self.upper_y - self.lower_y).max(1e-9);
         let terminal = 2.0 * height / ramp_s.max(self.config.numerics.dt_s);
         let damping = f / (m * terminal);
@@ -487,7 +490,9 @@ impl Press {
 
     /// Sets the force on the dynamic upper punch for a punch pressure, MPa.
     pub(super) fn push_upper(&mut self, pressure_mpa: f64) {
-        let f = pressure_mpa * 1e6 * self.bore_area * self.scale;
+        let f = self
+            .scale
+            .simulated_force(pressure_mpa * 1e6 * self.bore_area);
         let b = &mut self.world.bodies[self.parts.upper_body];
         b.reset_forces(true);
         b.add_force(Vector::new(0.0, -f as Real, 0.0), true);

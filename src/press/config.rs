@@ -376,7 +376,7 @@ impl Default for PhasesConfig {
 /// A scene file may leave sections and fields out. A field left out of a section takes
 /// that section type's default (each field's doc gives it); a section left out takes its
 /// type's default as well, except `settings`, which then has both relaxation times 0, and
-/// `coupling`, which then has the automatic force scale (0) and the jammed radius mapping
+/// `coupling`, which then has the automatic stiffness scale (0) and the jammed radius mapping
 /// (`phi_jam` 0.45). A section or field given twice, or not known, is refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default = "PressConfig::left_out", deny_unknown_fields)]
@@ -389,8 +389,8 @@ pub struct PressConfig {
     pub material: Material,
     /// The law's settings.
     pub settings: Settings,
-    /// The coupling's knobs. `force_scale` 0 means: choose it from the overlap bound
-    /// ([`PressConfig::auto_force_scale`]).
+    /// The coupling's knobs. `stiffness_scale` 0 means: choose it from the overlap bound
+    /// ([`PressConfig::auto_stiffness_scale`]).
     pub coupling: CouplingConfig,
     /// Friction.
     pub friction: FrictionConfig,
@@ -436,7 +436,7 @@ impl Default for PressConfig {
                 ..Settings::default()
             },
             coupling: CouplingConfig {
-                force_scale: 0.0,
+                stiffness_scale: 0.0,
                 radius_mapping: RadiusMapping::Jammed { phi_jam: 0.45 },
                 resize_tolerance: 1e-5,
                 law_force: LawForce::Spring,
@@ -478,7 +478,7 @@ impl Default for PressConfig {
 
 impl PressConfig {
     /// What a scene file's left-out sections take: each section's own default, the law's
-    /// relaxation times 0, the automatic force scale and the jammed radius mapping.
+    /// relaxation times 0, the automatic stiffness scale and the jammed radius mapping.
     fn left_out() -> PressConfig {
         PressConfig {
             die: DieConfig::default(),
@@ -490,7 +490,7 @@ impl PressConfig {
                 ..Settings::default()
             },
             coupling: CouplingConfig {
-                force_scale: 0.0,
+                stiffness_scale: 0.0,
                 radius_mapping: RadiusMapping::Jammed { phi_jam: 0.45 },
                 ..CouplingConfig::default()
             },

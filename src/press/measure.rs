@@ -42,7 +42,7 @@ impl Press {
         let s = if phase == Phase::Fill {
             1.0
         } else {
-            self.scale
+            self.scale.value()
         };
         let up = self.powder.force_on(self.parts.upper);
         let low = self.powder.force_on(self.parts.lower);

@@ -37,7 +37,7 @@
 //!
 //! Inputs are in the units their names say (mm, mm/s, MPa). Internally lengths are metres and
 //! Rapier's `length_unit` is the mean granule diameter. The simulation runs at the numerical
-//! stiffness scale `s = force_scale`: simulated forces are `s` times the physical ones, every
+//! stiffness scale `s = stiffness_scale`: simulated forces are `s` times the physical ones, every
 //! force this module reports is physical (`F_sim / s`), and gravity during compaction is
 //! scaled by `s` so that the bed's weight keeps its physical proportion to the punch load.
 //!
@@ -71,7 +71,7 @@
 //! |---|---|
 //! | `config.rs` | the configuration schema, its defaults, [`PressConfig::from_ron_file`] |
 //! | `validate.rs` | [`PressConfig::validate`], one check per section |
-//! | `scaling.rs` | the radii, the force scale, the studies' scalings |
+//! | `scaling.rs` | the radii, the stiffness scale, the studies' scalings |
 //! | `build.rs` | the die, the punches, the placement of the fill, [`Press::new`] |
 //! | `phases.rs` | [`Press::run`], one function per phase |
 //! | `record.rs` | [`Phase`], [`PressRow`], [`PressOutcome`] |

@@ -147,7 +147,7 @@ impl Press {
     /// From compression on: gravity scaled with the forces, the compression's time step and
     /// contact springs, the law thawed, the granules damped.
     fn start_compression(&mut self) {
-        self.world.gravity = Vector::new(0.0, (-9.81 * self.scale) as Real, 0.0);
+        self.world.gravity = Vector::new(0.0, -self.scale.simulated_gravity(9.81) as Real, 0.0);
         let n = self.config.numerics;
         self.world.integration_parameters.dt = n.dt_s as Real;
         crate::numerics::set_contact_frequency(
@@ -443,7 +443,7 @@ impl Press {
             mean_overlap_at_max: max_row.mean_overlap,
             granules: (self.granule_count, self.powder.len()),
             steps: self.step,
-            force_scale: self.scale,
+            stiffness_scale: self.scale.value(),
             compression_budget_spent: self.compression_budget_spent,
             intact_mass_fraction: None,
             tensile_strength_mpa: None,

@@ -130,8 +130,8 @@ pub struct PressOutcome {
     pub granules: (usize, usize),
     /// Total steps.
     pub steps: usize,
-    /// The force scale used.
-    pub force_scale: f64,
+    /// The stiffness scale used.
+    pub stiffness_scale: f64,
     /// True when the stop-and-go compression spent its step budget
     /// (`compression.max_steps`) before a held point met a target: the record ends short of
     /// `target_pressure_mpa` and `target_relative_density`, on a point held where the punch

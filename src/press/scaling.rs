@@ -1,12 +1,13 @@
-//! What a configuration implies (the granule radii, the force scale) and the scalings the
+//! What a configuration implies (the granule radii, the stiffness scale) and the scalings the
 //! convergence checks, the trade-off study and the presets apply to a scene.
 
 use std::f64::consts::PI;
 
 use super::config::{PressConfig, SizeDistribution};
 use crate::error::PowderError;
-use crate::numerics::{self, DEFAULT_OVERLAP_BOUND as OVERLAP_BOUND};
+use crate::numerics::DEFAULT_OVERLAP_BOUND as OVERLAP_BOUND;
 use crate::rng::SplitMix;
+use crate::stiffness::StiffnessScale;
 
 impl PressConfig {
     /// The granule radii, m, in placement order (deterministic in the seed).
@@ -45,21 +46,22 @@ impl PressConfig {
     /// The largest force-loading target, MPa: the punch pressure at which a granule's
     /// contacts overlap it by half its radius, `p = 0.5 / (4 pi Pi)` in units of Y.
     pub fn max_force_target_mpa(&self) -> f64 {
-        let pi_ratio = OVERLAP_BOUND * self.force_scale() / self.auto_force_scale();
+        let pi_ratio =
+            OVERLAP_BOUND * self.stiffness_scale().value() / self.auto_stiffness_scale().value();
         0.5 / (4.0 * PI * pi_ratio) * self.material.youngs_modulus * 1e-6
     }
 
-    /// A force scale that keeps overlaps small: with `Pi = s Y r / (m/2 (2 pi f)^2)` the
+    /// A stiffness scale that keeps overlaps small: with `Pi = s Y r / (m/2 (2 pi f)^2)` the
     /// contact spring's compliance against the granule's modulus, a granule at pressure `p`
     /// overlaps its contacts by about `delta / r = 4 pi p Pi` summed over them. This returns
-    /// the `s` giving `Pi = 5e-2` for the mean granule ([`numerics::force_scale`], the rule
+    /// the `s` giving `Pi = 5e-2` for the mean granule ([`StiffnessScale::for_granule`], the rule
     /// of [`crate::numerics`]), which keeps the mean overlap near 0.1% of the radius at D 0.9
     /// (`docs/press.md`). A larger `Pi` makes the simulated forces larger against the
     /// granules' inertia (more quasi-static) and the overlaps larger; the overlaps' share of
     /// the compact's volume is then the error of D.
-    pub fn auto_force_scale(&self) -> f64 {
+    pub fn auto_stiffness_scale(&self) -> StiffnessScale {
         let r = 1e-3 * self.granules.mean_radius_mm;
-        numerics::force_scale(
+        StiffnessScale::for_granule(
             r,
             &self.material,
             self.numerics.contact_frequency_hz,
@@ -67,24 +69,24 @@ impl PressConfig {
         )
     }
 
-    /// The force scale a press built from this configuration runs at:
-    /// `coupling.force_scale`, or [`auto_force_scale`](Self::auto_force_scale) when that is 0.
-    pub fn force_scale(&self) -> f64 {
-        if self.coupling.force_scale == 0.0 {
-            self.auto_force_scale()
+    /// The stiffness scale a press built from this configuration runs at:
+    /// `coupling.stiffness_scale`, or [`auto_stiffness_scale`](Self::auto_stiffness_scale) when that is 0.
+    pub fn stiffness_scale(&self) -> StiffnessScale {
+        if self.coupling.stiffness_scale == 0.0 {
+            self.auto_stiffness_scale()
         } else {
-            self.coupling.force_scale
+            StiffnessScale::unchecked(self.coupling.stiffness_scale)
         }
     }
 
-    /// Contact stiffness times `k` at the current force scale: the natural frequency
-    /// times `sqrt k`, and `coupling.force_scale` pinned to [`force_scale`](Self::force_scale)
+    /// Contact stiffness times `k` at the current stiffness scale: the natural frequency
+    /// times `sqrt k`, and `coupling.stiffness_scale` pinned to [`stiffness_scale`](Self::stiffness_scale)
     /// so that it does not follow the frequency. With `scale_dt` the time step is divided by
     /// `sqrt k` too, so a substep resolves the stiffer spring as it did the old one
     /// (`2 pi f dt / substeps` unchanged: the DEM practice of a time step set as a fraction
     /// of `sqrt(m / k)`). The convergence checks and the trade-off study use it.
     pub fn scale_contact_stiffness(&mut self, k: f64, scale_dt: bool) {
-        self.coupling.force_scale = self.force_scale();
+        self.coupling.stiffness_scale = self.stiffness_scale().value();
         self.numerics.contact_frequency_hz *= k.sqrt();
         if scale_dt {
             self.numerics.dt_s /= k.sqrt();
@@ -200,15 +202,18 @@ impl PressConfig {
 mod tests {
     use super::PressConfig;
 
-    /// The default scene's automatic force scale, bit for bit: 3.7147999965133594e-5, the
+    /// The default scene's automatic stiffness scale, bit for bit: 3.7147999965133594e-5, the
     /// bits of `OVERLAP_BOUND * k / (Y r)` with `k = 0.5 m (2 pi f)^2` and
     /// `m = alpha_min rho_s 4 / 3 pi r^3` evaluated in that order.
     #[test]
-    fn default_force_scale_is_unchanged() {
+    fn default_stiffness_scale_is_unchanged() {
         let config = PressConfig::from_ron_file("assets/punch_press.ron").unwrap();
-        assert_eq!(config.force_scale().to_bits(), 0x3f0379eb8f484476);
         assert_eq!(
-            PressConfig::default().force_scale().to_bits(),
+            config.stiffness_scale().value().to_bits(),
+            0x3f0379eb8f484476
+        );
+        assert_eq!(
+            PressConfig::default().stiffness_scale().value().to_bits(),
             0x3f0379eb8f484476
         );
     }

@@ -33,7 +33,7 @@ pub const DIAMETRAL_MAX_STRAIN: f64 = 0.1;
 
 /// The diametral platens' speed ramps from rest over this time, s (200 steps at the default
 /// 5e-5 s): a platen started at full speed strikes the tablet's outer granules, whose inertia
-/// (magnified by the force scale) would read as a peak load.
+/// (magnified by the stiffness scale) would read as a peak load.
 pub const DIAMETRAL_ACCEL_S: f64 = 0.01;
 
 /// The diametral load is the mean platen load over this time, s (20 steps at 5e-5 s).
@@ -229,8 +229,8 @@ impl Press {
             let force = platens
                 .iter()
                 .map(|&(_, c, side, _)| side * self.powder.force_on(c)[0])
-                .sum::<f64>()
-                / (2.0 * self.scale);
+                .sum::<f64>();
+            let force = self.scale.physical_force(force) / 2.0;
             self.diametral_rows.push(super::DiametralRow {
                 platen_travel_mm: 1e3 * travel,
                 force_n: force,

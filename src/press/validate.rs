@@ -37,8 +37,8 @@ impl PressConfig {
         self.settings.validate()?;
         self.material.validate(&self.settings)?;
         let mut coupling = self.coupling;
-        if coupling.force_scale == 0.0 {
-            coupling.force_scale = 1.0;
+        if coupling.stiffness_scale == 0.0 {
+            coupling.stiffness_scale = 1.0;
         }
         coupling.validate()?;
         self.validate_die()?;
@@ -167,7 +167,7 @@ impl PressConfig {
                     "compression.target_pressure_mpa (force loading: the contacts would \
                      overlap a granule by more than half its radius)",
                     c.target_pressure_mpa,
-                    format!("(0, {p_max:.0}] MPa at this force scale and contact frequency"),
+                    format!("(0, {p_max:.0}] MPa at this stiffness scale and contact frequency"),
                 ));
             }
         }

@@ -19,7 +19,7 @@ pub fn world(dt: Real, frequency_hz: Real, gravity: Real) -> PhysicsWorld {
 /// The coupling the compaction tests share: forces scaled by 1e-4, the jammed radius mapping.
 pub fn jammed_coupling() -> CouplingConfig {
     CouplingConfig {
-        force_scale: 1e-4,
+        stiffness_scale: 1e-4,
         radius_mapping: rapier_powder::RadiusMapping::Jammed { phi_jam: 0.565 },
         ..CouplingConfig::default()
     }
@@ -56,7 +56,7 @@ pub fn statics_powder(
         ..Material::default()
     };
     let config = CouplingConfig {
-        force_scale: 1e-6,
+        stiffness_scale: 1e-6,
         law_force,
         ..CouplingConfig::default()
     };

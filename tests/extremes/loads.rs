@@ -61,7 +61,7 @@ fn force_loading_reaches_the_bed() {
         c,
         "compression.target_pressure_mpa",
         1e5,
-        "MPa at this force scale and contact frequency",
+        "MPa at this stiffness scale and contact frequency",
     );
     for target in [30.0, 1e3] {
         let mut c = small();

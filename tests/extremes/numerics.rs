@@ -40,7 +40,7 @@ fn tiny_time_step_column_reads_its_weight() {
         ..Material::default()
     };
     let config = rapier_powder::CouplingConfig {
-        force_scale: 1e-6,
+        stiffness_scale: 1e-6,
         // The impulses: at this dt a ball moves less than the f32 spacing of its position in a
         // step, so a column placed exactly touching never presses into its contacts and the
         // springs' reading (`k delta`, the default) stays at 0-3% of the weight; the solver's

@@ -243,7 +243,7 @@ fn check_outcome(config: &PressConfig, o: &PressOutcome, n: usize) {
         "{o:?}"
     );
     assert!(o.max_punch_pressure_mpa >= 0.0, "{o:?}");
-    assert!(o.force_scale > 0.0, "{o:?}");
+    assert!(o.stiffness_scale > 0.0, "{o:?}");
 }
 
 /// The converged loading rows (punch at rest after a hold).

@@ -14,7 +14,7 @@ fn skipping_pairs_apart_changes_no_sum() {
     let r: Real = 0.01;
     let mut world = compaction_world(5e-4, 400.0, 20.0, 2.0 * r);
     let config = CouplingConfig {
-        force_scale: 1e-3,
+        stiffness_scale: 1e-3,
         radius_mapping: RadiusMapping::Jammed { phi_jam: 0.565 },
         ..CouplingConfig::default()
     };
