@@ -234,3 +234,17 @@ impl Numerics {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::CouplingConfig;
+
+    /// A coupling file may name the stiffness scale `force_scale` too.
+    #[test]
+    fn the_stiffness_scale_reads_under_both_keys() {
+        for key in ["stiffness_scale", "force_scale"] {
+            let c: CouplingConfig = ron::from_str(&format!("({key}: 2e-5)")).unwrap();
+            assert_eq!(c.stiffness_scale, 2e-5, "{key}");
+        }
+    }
+}
