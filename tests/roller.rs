@@ -55,12 +55,13 @@ fn outcome() -> &'static Mutex<app::Outcome> {
 fn the_layer_densifies_under_the_track_and_not_beside_it() {
     let o = outcome().lock().unwrap();
     let (u, b) = (&o.summary.under, &o.summary.beside);
-    // Measured on this scene: mean alpha under the track 0.500 -> 0.551, beside
-    // 0.500 -> 0.503 (granules the roller pushed aside, loaded on their way).
+    // Measured on this scene: mean alpha under the track 0.500 -> 0.536 in f64 (0.551 in
+    // f32, where cubes sunk into the roller compact at once), beside 0.500 -> 0.501 (0.503):
+    // granules the roller pushed aside, loaded on their way.
     let rise_under = u.after.mean_alpha - u.settled.mean_alpha;
     let rise_beside = b.after.mean_alpha - b.settled.mean_alpha;
     assert!(
-        rise_under > 0.04,
+        rise_under > 0.03,
         "under the track: alpha rose by {rise_under:.4}"
     );
     assert!(
@@ -68,11 +69,12 @@ fn the_layer_densifies_under_the_track_and_not_beside_it() {
         "beside the track: alpha moved by {rise_beside:.4}"
     );
     assert!(rise_under > 4.0 * rise_beside.abs());
-    // The relative density the radius mapping implies: 0.225 -> 0.283 under, 0.228 beside.
+    // The relative density the radius mapping implies: 0.225 -> 0.263 under in f64 (0.283 in
+    // f32), 0.226 (0.228) beside.
     let d_under = u.after.relative_density - u.settled.relative_density;
     let d_beside = b.after.relative_density - b.settled.relative_density;
     assert!(
-        d_under > 0.048,
+        d_under > 0.03,
         "under the track: relative density rose by {d_under:.4}"
     );
     assert!(
@@ -80,8 +82,8 @@ fn the_layer_densifies_under_the_track_and_not_beside_it() {
         "beside the track: relative density moved by {d_beside:.4}"
     );
     // The roller carried its load: the layer's mean reaction over the drive within 35% of
-    // the 30 N/mm line load (measured 36.0 N/mm from the solver's impulses: the bow wave it
-    // pushes adds to the load).
+    // the 30 N/mm line load (measured 33.4 N/mm in f64, 36.0 in f32, from the solver's
+    // impulses: the bow wave it pushes adds to the load).
     let q = o.summary.scene.line_load_n_per_mm;
     let carried = o.summary.roller_mean_reaction_n_per_mm;
     assert!(
@@ -245,10 +247,12 @@ fn bad_arguments_are_errors_and_write_nothing() {
     }
 }
 
-/// The default tray (`roller --quiet`, 1,364 granules, some 25 s): the layer's mean reaction
-/// over the drive, read from the solver's impulses, within 10% of the 30 N/mm line load
-/// (measured 31.8 N/mm). The contact springs read 15 times that: parry reports some
-/// cylinder-cuboid contacts millimetres deep (docs/roller.md).
+/// The default tray (`roller --quiet`, 1,364 granules, some 25 s in f32, 45 s in f64): the
+/// layer's mean reaction over the drive, read from the solver's impulses, within 10% of the
+/// 30 N/mm line load (measured 31.8 N/mm in f32, 32.1 in f64). In f64 every contact holds: the
+/// largest overlap stays under 5% of the radius (measured 4.5%) and no step warns. In f32
+/// parry misses most cube-cylinder overlaps at this scale (`tests/parry_cylinder_cuboid.rs`),
+/// cubes sink into the roller, and the overlaps are not checked (docs/roller.md).
 #[test]
 fn the_default_tray_carries_its_line_load() {
     let out = out_dir("roller_default");
@@ -266,4 +270,12 @@ fn the_default_tray_carries_its_line_load() {
         (carried - q).abs() < 0.1 * q,
         "carried {carried:.1} N/mm of {q}"
     );
+    if cfg!(feature = "f64") {
+        assert!(
+            o.summary.max_overlap < 0.05,
+            "largest overlap {:.3} of the radius",
+            o.summary.max_overlap
+        );
+        assert_eq!(o.summary.overlap_warning_steps, 0);
+    }
 }

@@ -147,8 +147,9 @@ pub struct Summary {
     /// drive).
     pub roller_sink_mm: f64,
     /// The mean physical line load the layer carried over the drive, N/mm, from the solver's
-    /// impulses on the roller (the load at equilibrium: the scene's line load). The contact
-    /// springs would read the cylinder-cuboid contacts parry reports millimetres deep.
+    /// impulses on the roller (the load at equilibrium: the scene's line load). In f32 the
+    /// contact springs would read the cubes sunk into the cylinder, whose overlaps parry
+    /// misses at this scale (docs/roller.md).
     pub roller_mean_reaction_n_per_mm: f64,
     /// Under the track (cells wholly under the roller's length, within its travel).
     pub under: Change,
