@@ -360,6 +360,8 @@ fn a_repeat_is_refused_where_nothing_was_resized() {
     powder
         .add_granule(c, m, &mut w.colliders, &mut w.bodies)
         .unwrap();
+    // The first update has no step before it to tell a moving body by.
+    powder.step_world(&mut w).unwrap();
     for step in 0..5 {
         let report = powder.step_world(&mut w).unwrap();
         assert_eq!(report.resized, 0, "a free ball is not resized");

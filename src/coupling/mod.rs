@@ -194,6 +194,8 @@ pub struct PowderPipeline {
     /// A few moving granule bodies as the last update left them: a step moves them
     /// (`stepped.rs`).
     motion_probes: Vec<stepped::MotionProbe>,
+    /// The motion candidates' translations at the last update (`stepped.rs`).
+    motion_seen: Vec<stepped::SeenBody>,
     last: StepReport,
     timings: UpdateTimings,
 }
@@ -235,6 +237,7 @@ impl PowderPipeline {
             dropped_total: 0,
             step_probes: Vec::new(),
             motion_probes: Vec::new(),
+            motion_seen: Vec::new(),
             last: StepReport::default(),
             timings: UpdateTimings::default(),
         })
@@ -485,7 +488,7 @@ impl PowderPipeline {
             self.drop_removed(colliders)
         };
         let resized = self.rescale(colliders, bodies);
-        self.record_motion_probes(colliders, bodies, dt);
+        self.record_motion_probes(colliders, bodies);
         if let (true, Some(joints)) = (bonding, joints) {
             self.bonds
                 .follow_radii(&self.index, &self.table.radius, joints);

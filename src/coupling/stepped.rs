@@ -16,12 +16,21 @@ pub(super) const STEP_PROBES: usize = 4;
 /// the look costs a body lookup each, so it is bounded whatever the bed's size.
 const MOTION_CANDIDATES: usize = 64;
 
-/// A granule body's travel in a step at its speed, against the size of its position and
-/// radius, above which a step is certain to move it by many rounding units: 1e-5 (f32
-/// rounds at 6e-8).
+/// A granule body's travel in the last step, against the size of its position and radius,
+/// above which it moved by many rounding units: 1e-5 (f32 rounds at 6e-8). A body whose
+/// velocity says it moves may not (one held still by a joint against a force keeps the
+/// velocity the solver's bias removal leaves it), so a probe is chosen by what it travelled.
 const MOVING: f64 = 1e-5;
 
-/// A dynamic granule body as the last update left it: a step moves it.
+/// A candidate body's translation at the last update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct SeenBody {
+    body: RigidBodyHandle,
+    translation: Vector,
+}
+
+/// A dynamic granule body as the last update left it, after a step that moved it: the next
+/// step moves it again.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct MotionProbe {
     body: RigidBodyHandle,
@@ -38,11 +47,12 @@ impl PowderPipeline {
     /// lies on its surface, at its radius from its centre. If every probe of
     /// [`STEP_PROBES`] resized by the last update that has a contact point still has it at
     /// the radius before that resize, the world has not stepped. A step also moves every
-    /// awake dynamic body that has a velocity: if every moving granule body the last update
-    /// saw ([`PowderPipeline::record_motion_probes`]) still has the position and velocity it
-    /// had then, bit for bit, the world has not stepped. A world where the last update
-    /// resized nothing and no granule body moves cannot tell (a repeat there reads the same
-    /// contacts at rest).
+    /// awake dynamic body that is moving: if every granule body that the step before the
+    /// last update moved ([`PowderPipeline::record_motion_probes`]) still has the position
+    /// and velocity it had then, bit for bit, the world has not stepped. A world where the
+    /// last update resized nothing and no granule body moved in the step before it cannot
+    /// tell (a repeat there reads the same contacts at rest), nor can the first update's
+    /// repeat when it resized nothing.
     pub(super) fn check_stepped(
         &self,
         narrow_phase: &NarrowPhase,
@@ -53,6 +63,9 @@ impl PowderPipeline {
             let Some(body) = bodies.get(probe.body) else {
                 continue;
             };
+            if body.is_sleeping() || !body.is_enabled() {
+                continue;
+            }
             if body.translation() == probe.translation && body.linvel() == probe.linvel {
                 stale.get_or_insert(probe.collider);
             } else {
@@ -87,22 +100,16 @@ impl PowderPipeline {
 
 impl PowderPipeline {
     /// Keeps up to [`STEP_PROBES`] granule bodies that a step must move (dynamic, awake, and
-    /// fast enough that a step moves them by many rounding units, [`MOVING`]), from
+    /// moved by the step before this update by many rounding units, [`MOVING`]), from
     /// [`MOTION_CANDIDATES`] granules spread over the table, with their position and velocity
-    /// as this update leaves them.
-    pub(super) fn record_motion_probes(
-        &mut self,
-        colliders: &ColliderSet,
-        bodies: &RigidBodySet,
-        dt: f64,
-    ) {
+    /// as this update leaves them; and the candidates' translations, for the next update's
+    /// choice.
+    pub(super) fn record_motion_probes(&mut self, colliders: &ColliderSet, bodies: &RigidBodySet) {
         self.motion_probes.clear();
+        let seen_before = std::mem::take(&mut self.motion_seen);
         let n = self.table.handles.len();
         let stride = n.div_ceil(MOTION_CANDIDATES).max(1);
         for i in (0..n).step_by(stride) {
-            if self.motion_probes.len() >= STEP_PROBES {
-                break;
-            }
             let handle = self.table.handles[i];
             let Some(parent) = colliders.get(handle).and_then(|co| co.parent()) else {
                 continue;
@@ -113,8 +120,17 @@ impl PowderPipeline {
             if !body.is_dynamic() || !body.is_enabled() || body.is_sleeping() {
                 continue;
             }
-            let reach = (body.translation().length() + self.table.radius[i] as Real) as f64;
-            if (body.linvel().length() as f64) * dt <= MOVING * reach {
+            let translation = body.translation();
+            self.motion_seen.push(SeenBody {
+                body: parent,
+                translation,
+            });
+            let Some(before) = seen_before.iter().find(|s| s.body == parent) else {
+                continue;
+            };
+            let reach = (translation.length() + self.table.radius[i] as Real) as f64;
+            let travel = (translation - before.translation).length() as f64;
+            if self.motion_probes.len() >= STEP_PROBES || travel <= MOVING * reach {
                 continue;
             }
             self.motion_probes.push(MotionProbe {
