@@ -62,9 +62,6 @@ struct Args {
     /// The material's bond strength, MPa (replaces the scene's).
     #[arg(long)]
     bond_strength_mpa: Option<f64>,
-    /// The material's bond hardness, MPa (replaces the scene's).
-    #[arg(long)]
-    bond_hardness_mpa: Option<f64>,
     /// Each diametral platen's speed, mm/s (replaces the scene's).
     #[arg(long)]
     platen_speed_mm_per_s: Option<f64>,
@@ -160,9 +157,6 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     if let Some(mpa) = args.bond_strength_mpa {
         base.material.bond_strength_pa = Some(1e6 * mpa);
-    }
-    if let Some(mpa) = args.bond_hardness_mpa {
-        base.material.bond_hardness_pa = Some(1e6 * mpa);
     }
     if let Some(v) = args.platen_speed_mm_per_s {
         base.phases.diametral_speed_mm_per_s = v;

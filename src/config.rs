@@ -294,13 +294,6 @@ pub struct Material {
     /// material never bonds, and its granules cost nothing for it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bond_strength_pa: Option<f64>,
-    /// Bond hardness `H`, Pa, > 0: the mean pressure of a plastic contact, so that a pair that
-    /// carried a largest load `F` is bonded over `F / H` (at most the pair's cross-section,
-    /// [`crate::coupling::bonds`]). Needed with `bond_strength_pa`; a measured indentation
-    /// hardness, or the material's Heckel yield pressure (a plastic solid's hardness is about
-    /// three times its yield stress, and so is its Heckel yield pressure). No default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub bond_hardness_pa: Option<f64>,
 }
 
 impl Default for Material {
@@ -314,7 +307,6 @@ impl Default for Material {
             youngs_modulus: 8e9,
             solid_density: 1560.0,
             bond_strength_pa: None,
-            bond_hardness_pa: None,
         }
     }
 }
@@ -389,13 +381,6 @@ impl Material {
         )?;
         if let Some(sigma) = self.bond_strength_pa {
             in_range("material.bond_strength_pa", sigma, open(0.0), " Pa")?;
-            let Some(h) = self.bond_hardness_pa else {
-                return Err(PowderError::MissingField {
-                    field: "material.bond_hardness_pa",
-                    because: "because bond_strength_pa is set".into(),
-                });
-            };
-            in_range("material.bond_hardness_pa", h, open(0.0), " Pa")?;
         }
         Ok(())
     }

@@ -19,9 +19,6 @@ use rapier_powder::{
 
 const R: Real = 0.01;
 const SIGMA_B: f64 = 8e7;
-/// The bond hardness, Pa: a 2 N simulated press (2e4 N at the scale 1e-4) bonds over 1e-4 m^2,
-/// a third of the pair's cross-section.
-const HARDNESS: f64 = 2e8;
 
 fn bonded_material() -> Material {
     Material {
@@ -29,7 +26,6 @@ fn bonded_material() -> Material {
         dilatability: Some(0.05),
         hardening: None,
         bond_strength_pa: Some(SIGMA_B),
-        bond_hardness_pa: Some(HARDNESS),
         ..Material::default()
     }
 }
@@ -146,31 +142,31 @@ impl Pair {
 }
 
 #[test]
-fn a_pressed_pair_bonds_with_the_area_of_its_largest_load() {
+fn a_pressed_pair_bonds_with_the_area_of_its_compaction() {
     let mut p = pair(bonded_material());
-    for k in 0..300 {
-        // Up to 2 N, then held: the largest load is the held one.
-        let f = 2.0 * (k.min(150) as Real / 150.0);
-        p.step_with([0.0, -f, 0.0], false);
+    for _ in 0..300 {
+        p.step_with([0.0, -2.0, 0.0], false);
     }
     // Pressed, the bond is pending: the contact carries the load, no joint yet.
     assert_eq!(p.bond().joint, None);
     assert!(p.w.impulse_joints.is_empty());
-    let held = p.bond().largest_load_n;
     for _ in 0..300 {
         p.step_with([0.0, 0.0, 0.0], false);
     }
     let bond = p.bond();
-    // The contact's spring read the 2 N simulated press (2e4 N physical at s = 1e-4) at rest.
-    assert_relative_eq!(bond.largest_load_n, 2e4, max_relative = 0.02);
-    assert_eq!(bond.largest_load_n, held, "the release adds no load");
-    // A plastic contact's area F / H: under the pair's cross-section pi r^2 here.
-    assert_relative_eq!(
-        bond.area_m2,
-        bond.largest_load_n / HARDNESS,
-        max_relative = 1e-12
-    );
-    assert!(bond.area_m2 < std::f64::consts::PI * (R as f64).powi(2));
+    let omega: f64 = p
+        .granules
+        .iter()
+        .map(|&c| {
+            let g = p.powder.granule(p.powder.index_of(c).unwrap()).unwrap();
+            (g.alpha - 0.5) / 0.5
+        })
+        .sum::<f64>()
+        / 2.0;
+    assert!(omega > 0.05, "{omega}");
+    // The largest omega the pair reached while touching: omega now, since nothing dilated.
+    let area = omega * std::f64::consts::PI * (R as f64).powi(2);
+    assert_relative_eq!(bond.area_m2, area, max_relative = 1e-6);
     assert_relative_eq!(
         bond.breaking_force_n,
         SIGMA_B * bond.area_m2,
@@ -186,23 +182,6 @@ fn a_pressed_pair_bonds_with_the_area_of_its_largest_load() {
     let (members, share) = p.powder.largest_bonded_cluster();
     assert_eq!(members.len(), 2);
     assert_relative_eq!(share, 1.0);
-}
-
-/// A load past `H pi r*^2` bonds the pair's whole cross-section, and no more.
-#[test]
-fn the_bonded_area_is_at_most_the_pairs_cross_section() {
-    let mut p = pair(Material {
-        bond_hardness_pa: Some(1e6),
-        ..bonded_material()
-    });
-    p.press(2.0, 300);
-    let bond = p.bond();
-    assert!(bond.largest_load_n / 1e6 > 10.0 * bond.area_m2);
-    assert_relative_eq!(
-        bond.area_m2,
-        std::f64::consts::PI * (R as f64).powi(2),
-        max_relative = 1e-6
-    );
 }
 
 #[test]
@@ -361,35 +340,17 @@ fn a_bond_strength_out_of_range_names_its_field() {
     for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         let m = Material {
             bond_strength_pa: Some(bad),
-            bond_hardness_pa: Some(HARDNESS),
             ..Material::default()
         };
         let e = m.validate(&Settings::default()).unwrap_err();
         common::assert_out_of_range_error(&e, "material.bond_strength_pa", bad, "(0, inf) Pa");
-        let m = Material {
-            bond_strength_pa: Some(SIGMA_B),
-            bond_hardness_pa: Some(bad),
-            ..Material::default()
-        };
-        let e = m.validate(&Settings::default()).unwrap_err();
-        common::assert_out_of_range_error(&e, "material.bond_hardness_pa", bad, "(0, inf) Pa");
     }
-    let m = Material {
-        bond_strength_pa: Some(SIGMA_B),
-        ..Material::default()
-    };
-    let e = m.validate(&Settings::default()).unwrap_err();
-    assert!(
-        matches!(&e, PowderError::MissingField { field, .. } if *field == "material.bond_hardness_pa"),
-        "{e}"
-    );
     let m = Material::from_ron_str(
         "(alpha_min: 0.5, compressibility: 50.0, youngs_modulus: 8e9, solid_density: 1560.0, \
-         bond_strength_pa: 2e6, bond_hardness_pa: 1e8)",
+         bond_strength_pa: 2e6)",
     )
     .unwrap();
     assert_eq!(m.bond_strength_pa, Some(2e6));
-    assert_eq!(m.bond_hardness_pa, Some(1e8));
 }
 
 /// Why a bond is a joint: an explicit pair spring of the contacts' stiffness, added as a

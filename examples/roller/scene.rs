@@ -366,7 +366,6 @@ impl Roller {
         // docs/roller.md are the unbonded layer's.
         let material = Material {
             bond_strength_pa: None,
-            bond_hardness_pa: None,
             ..Material::from_ron_file(MATERIAL_FILE)?
         };
         let r = 1e-3 * scene.granule_radius_mm;

@@ -9,7 +9,7 @@
 //! | formation | two ball granules whose materials both bond ([`Material::bond_strength_pa`](crate::Material::bond_strength_pa)) touch (`r_i + r_j > |c_i - c_j|`) with `omega_ij > 0`: the bond is pending, its contact carrying the pair's load | - |
 //! | setting | a pending bond's contact opens (`r_i + r_j <= |c_i - c_j|`, the bed unloading) at least [`BOND_SETTLE_S`] (5 ms) after the pair last compacted (its `omega_ij` rising faster than [`BOND_COMPACTING_RATE`], 2 /s): its joint is made with the pair as it stands, no stretch and no shear | - |
 //! | parting | a pending bond's contact opens sooner: the pair slid apart as the bed rearranged, and the bond is lost ([`BondBreak::Parted`]) | - |
-//! | bonded area | `A_ij = min(F_max / H, pi r*^2)`: `F_max` the largest normal load the pair's contact carried (physical, the spring force the law reads over `s`), `H = min(H_i, H_j)` the bond hardness ([`Material::bond_hardness_pa`](crate::Material::bond_hardness_pa)), `r* = 2 r0_i r0_j / (r0_i + r0_j)`: a plastic contact's area, at most the pair's cross-section | m^2 |
+//! | bonded area | `A_ij = omega_ij,max pi r*^2`, `r* = 2 r0_i r0_j / (r0_i + r0_j)`, the largest `omega_ij` the pair reached while touching | m^2 |
 //! | bond strength | `sigma_b = min(sigma_b,i, sigma_b,j)` | Pa |
 //! | bond stretch | anchors at the two surfaces on the bond's axis, `e = x_2 - x_1`; normal part `e_n = e . n` (tension positive), shear part `e_t = e - e_n n` | m |
 //! | tension | `F_n = max(0, lambda_n) n_sub / dt` while `e_n > 0`, else 0; `lambda_n` the joint's normal-limit impulse of the step's last substep, `n_sub` the substeps | N (simulated) |
@@ -121,8 +121,6 @@ pub struct BondInfo {
     pub joint: Option<ImpulseJointHandle>,
     /// Bonded area `A`, m^2.
     pub area_m2: f64,
-    /// The largest normal load its pair's contact carried, physical N (`F_max`).
-    pub largest_load_n: f64,
     /// Bond strength `sigma_b`, Pa.
     pub strength_pa: f64,
     /// The physical force at which it breaks, `sigma_b A`, N.
@@ -167,15 +165,11 @@ struct Bond {
     /// The joint and its frames once the bond is set (`None` while the pair is pressed).
     set: Option<SetBond>,
     area: f64,
-    /// The largest normal load of the pair's contact, physical N.
-    load: f64,
     /// The largest `omega_ij` reached while touching.
     omega: f64,
     /// The network's update count when `omega` last rose.
     rose_at: u64,
     strength: f64,
-    /// The pair's hardness `min(H_i, H_j)`, Pa.
-    hardness: f64,
     tension: f64,
     shear: f64,
 }
@@ -206,7 +200,6 @@ enum Reading {
     Pending {
         omega: f64,
         area: f64,
-        load: f64,
         open: bool,
         rose: bool,
     },
@@ -216,7 +209,6 @@ enum Reading {
         shear: f64,
         omega: f64,
         area: f64,
-        load: f64,
     },
 }
 
@@ -226,9 +218,7 @@ struct NewBond {
     granules: [usize; 2],
     omega: f64,
     area: f64,
-    load: f64,
     strength: f64,
-    hardness: f64,
 }
 
 /// What the read pass found, applied at the commit (nothing is changed before it).
@@ -239,8 +229,6 @@ pub(crate) struct BondStep {
     /// Per bond, its reading or the reason it breaks.
     readings: Vec<Result<Reading, BondBreak>>,
     forms: Vec<NewBond>,
-    /// The bonded pairs' contact loads at this step, physical N.
-    loads: HashMap<(u64, u64), f64>,
 }
 
 /// The pipeline's bonds: the standing ones and the pairs whose bond broke.
@@ -282,8 +270,6 @@ pub(crate) struct BondGranules<'a> {
     pub(crate) handles: &'a [ColliderHandle],
     /// Whether the granule may bond (a ball of a bonded material), with its `sigma_b`, Pa.
     pub(crate) strength: &'a [Option<f64>],
-    /// Its bond hardness `H`, Pa.
-    pub(crate) hardness: &'a [f64],
     pub(crate) omega: &'a [f64],
     pub(crate) radius: &'a [f64],
     pub(crate) r0: &'a [f64],
@@ -326,7 +312,6 @@ impl BondNetwork {
             colliders: b.colliders,
             joint: b.set.as_ref().map(|s| s.joint),
             area_m2: b.area,
-            largest_load_n: b.load,
             strength_pa: b.strength,
             breaking_force_n: b.strength * b.area,
             tension_n: b.tension / stiffness_scale,
@@ -345,15 +330,13 @@ impl BondNetwork {
     }
 
     /// Reads every bond after the step, finds the breaks, the bonds to set and the new bonds
-    /// among the gather's pairs (`candidates`: `[edge, granule, granule]`, with the normal
-    /// force the gather read for each in `pair_forces`, simulated N), into `out`. Changes
-    /// nothing of the network or the world.
+    /// among the gather's pairs (`candidates`: `[edge, granule, granule]`), into `out`.
+    /// Changes nothing of the network or the world.
     pub(crate) fn read(
         &self,
         cx: &BondContext<'_>,
         joints: &ImpulseJointSet,
         candidates: &[[u32; 3]],
-        pair_forces: &[f64],
         out: &mut BondStep,
     ) {
         let g = &cx.granules;
@@ -361,8 +344,19 @@ impl BondNetwork {
         out.tension.resize(g.handles.len(), 0.0);
         out.readings.clear();
         out.forms.clear();
-        out.loads.clear();
-        for (k, c) in candidates.iter().enumerate() {
+        for bond in &self.bonds {
+            let reading = self.read_bond(bond, cx, joints);
+            if let (Ok(Reading::Set { tension, .. }), Some(a), Some(b)) = (
+                reading,
+                g.index.get(bond.colliders[0]),
+                g.index.get(bond.colliders[1]),
+            ) {
+                out.tension[a] += tension;
+                out.tension[b] += tension;
+            }
+            out.readings.push(reading);
+        }
+        for c in candidates {
             let (a, b) = (c[1], c[2]);
             if a == u32::MAX || b == u32::MAX {
                 continue;
@@ -375,10 +369,8 @@ impl BondNetwork {
             if omega <= 0.0 || !touching(g, a, b) {
                 continue;
             }
-            let load = pair_forces.get(k).copied().unwrap_or(0.0).max(0.0) / cx.stiffness_scale;
             let key = pair_key(g.handles[a], g.handles[b]);
             if self.bonded.contains(&key) {
-                out.loads.insert(key, load);
                 continue;
             }
             if self
@@ -388,32 +380,12 @@ impl BondNetwork {
             {
                 continue;
             }
-            let hardness = g.hardness[a].min(g.hardness[b]);
             out.forms.push(NewBond {
                 granules: [a, b],
                 omega,
-                area: bonded_area(load, hardness, g.r0[a], g.r0[b]),
-                load,
+                area: omega * reduced_area(g.r0[a], g.r0[b]),
                 strength: sa.min(sb),
-                hardness,
             });
-        }
-        for bond in &self.bonds {
-            let load = out
-                .loads
-                .get(&pair_key(bond.colliders[0], bond.colliders[1]))
-                .copied()
-                .unwrap_or(0.0);
-            let reading = self.read_bond(bond, cx, joints, load);
-            if let (Ok(Reading::Set { tension, .. }), Some(a), Some(b)) = (
-                reading,
-                g.index.get(bond.colliders[0]),
-                g.index.get(bond.colliders[1]),
-            ) {
-                out.tension[a] += tension;
-                out.tension[b] += tension;
-            }
-            out.readings.push(reading);
         }
     }
 
@@ -423,7 +395,6 @@ impl BondNetwork {
         bond: &Bond,
         cx: &BondContext<'_>,
         joints: &ImpulseJointSet,
-        load_now: f64,
     ) -> Result<Reading, BondBreak> {
         let g = &cx.granules;
         let (Some(a), Some(b)) = (
@@ -438,15 +409,12 @@ impl BondNetwork {
             return Err(BondBreak::Removed);
         }
         let touches = touching(g, a, b);
-        let (mut omega, mut area, mut load) = (bond.omega, bond.area, bond.load);
+        let (mut omega, mut area) = (bond.omega, bond.area);
         let pair_omega = 0.5 * (g.omega[a] + g.omega[b]);
         let rose = pair_omega > omega + BOND_COMPACTING_RATE * cx.dt && touches;
         if pair_omega > omega && touches {
             omega = pair_omega;
-        }
-        if load_now > load && touches {
-            load = load_now;
-            area = bonded_area(load, bond.hardness, g.r0[a], g.r0[b]);
+            area = omega * reduced_area(g.r0[a], g.r0[b]);
         }
         let Some(set) = &bond.set else {
             if !touches && self.updates - bond.rose_at < cx.settle_updates {
@@ -455,7 +423,6 @@ impl BondNetwork {
             return Ok(Reading::Pending {
                 omega,
                 area,
-                load,
                 open: !touches,
                 rose,
             });
@@ -502,7 +469,6 @@ impl BondNetwork {
             shear,
             omega,
             area,
-            load,
         })
     }
 
@@ -527,20 +493,18 @@ impl BondNetwork {
                     shear,
                     omega,
                     area,
-                    load,
                 }) => {
-                    (bond.tension, bond.shear) = (tension, shear);
-                    (bond.omega, bond.area, bond.load) = (omega, area, load);
+                    (bond.tension, bond.shear, bond.omega, bond.area) =
+                        (tension, shear, omega, area);
                     return true;
                 }
                 Ok(Reading::Pending {
                     omega,
                     area,
-                    load,
                     open,
                     rose,
                 }) => {
-                    (bond.omega, bond.area, bond.load) = (omega, area, load);
+                    (bond.omega, bond.area) = (omega, area);
                     if rose {
                         bond.rose_at = now;
                     }
@@ -584,11 +548,9 @@ impl BondNetwork {
                 colliders,
                 set: None,
                 area: new.area,
-                load: new.load,
                 omega: new.omega,
                 rose_at: self.updates,
                 strength: new.strength,
-                hardness: new.hardness,
                 tension: 0.0,
                 shear: 0.0,
             });
@@ -653,13 +615,6 @@ fn touching(g: &BondGranules<'_>, a: usize, b: usize) -> bool {
 fn reduced_area(ra: f64, rb: f64) -> f64 {
     let r = 2.0 * ra * rb / (ra + rb);
     std::f64::consts::PI * r * r
-}
-
-/// The bonded area of a pair whose contact carried the largest load `load` (N) at hardness
-/// `hardness` (Pa): the plastic contact's `F / H`, at most `pi r*^2` of the registered radii,
-/// m^2.
-fn bonded_area(load: f64, hardness: f64, ra: f64, rb: f64) -> f64 {
-    (load / hardness).min(reduced_area(ra, rb))
 }
 
 /// The joint of a bond whose contact has opened, inserted into `joints`, its anchors at the

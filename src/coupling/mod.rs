@@ -178,8 +178,6 @@ pub struct PowderPipeline {
     /// The gather's pair lists, kept to reuse their allocations.
     candidates: Vec<[u32; 3]>,
     ball_readings: Vec<BallReading>,
-    /// With bonds, the gather's normal force per candidate pair (simulated N).
-    pair_forces: Vec<f64>,
     /// What an update computes before it commits it (see [`PowderPipeline::update`]).
     next: NextStep,
     boundary: Vec<BoundaryForce>,
@@ -231,7 +229,6 @@ impl PowderPipeline {
             table: GranuleTable::default(),
             candidates: Vec::new(),
             ball_readings: Vec::new(),
-            pair_forces: Vec::new(),
             next: NextStep::default(),
             boundary: Vec::new(),
             bonds: BondNetwork::default(),
@@ -335,7 +332,6 @@ impl PowderPipeline {
             r0,
             mass,
             bond_strength: entry.material.bond_strength_pa,
-            bond_hardness: entry.material.bond_hardness_pa.unwrap_or(0.0),
         });
         Ok(i)
     }
@@ -448,7 +444,6 @@ impl PowderPipeline {
                 sums: &mut self.next.sums,
                 candidates: &mut self.candidates,
                 ball_readings: &mut self.ball_readings,
-                pair_forces: bonding.then_some(&mut self.pair_forces),
             },
         );
 
@@ -465,8 +460,7 @@ impl PowderPipeline {
             let mut step = std::mem::take(&mut self.bond_step);
             let cx = self.bond_context(colliders, bodies, params, &self.next.sphere);
             if let Some(joints) = joints.as_deref() {
-                self.bonds
-                    .read(&cx, joints, &self.candidates, &self.pair_forces, &mut step);
+                self.bonds.read(&cx, joints, &self.candidates, &mut step);
             }
             self.bond_step = step;
         }
@@ -569,7 +563,6 @@ impl PowderPipeline {
                     sums: &mut sums[route],
                     candidates: &mut self.candidates,
                     ball_readings: &mut self.ball_readings,
-                    pair_forces: None,
                 },
             );
             times[route] = start.elapsed();
@@ -615,7 +608,6 @@ impl PowderPipeline {
                 index: &self.index,
                 handles: &self.table.handles,
                 strength: &self.table.bond_strength,
-                hardness: &self.table.bond_hardness,
                 omega: &self.bond_omega,
                 radius: &self.table.radius,
                 r0: &self.table.r0,

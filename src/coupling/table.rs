@@ -41,8 +41,6 @@ pub(super) struct GranuleTable {
     pub(super) motion: Vec<Real>,
     /// Its bond strength `sigma_b`, Pa, when it may bond (a ball of a bonded material).
     pub(super) bond_strength: Vec<Option<f64>>,
-    /// Its bond hardness `H`, Pa (0 when it does not bond).
-    pub(super) bond_hardness: Vec<f64>,
 }
 
 /// What a granule is registered with; the other columns start from it.
@@ -54,7 +52,6 @@ pub(super) struct NewGranule {
     pub(super) r0: f64,
     pub(super) mass: f64,
     pub(super) bond_strength: Option<f64>,
-    pub(super) bond_hardness: f64,
 }
 
 impl GranuleTable {
@@ -78,7 +75,6 @@ impl GranuleTable {
         self.sphere.push(GranuleSphere::UNKNOWN);
         self.motion.push(Real::INFINITY);
         self.bond_strength.push(g.bond_strength);
-        self.bond_hardness.push(g.bond_hardness);
     }
 
     /// Keeps the granules whose `keep` is true, in order (`keep` has one entry a granule).
@@ -100,6 +96,5 @@ impl GranuleTable {
         column(&mut self.sphere, keep);
         column(&mut self.motion, keep);
         column(&mut self.bond_strength, keep);
-        column(&mut self.bond_hardness, keep);
     }
 }

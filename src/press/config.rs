@@ -427,7 +427,6 @@ impl Default for PressConfig {
                 youngs_modulus: 8e9,
                 solid_density: 1560.0,
                 bond_strength_pa: Some(6.8e7),
-                bond_hardness_pa: Some(1.27e8),
             },
             settings: Settings {
                 alpha_relaxation_time: 0.0,

@@ -649,9 +649,6 @@ pub(crate) struct GranuleSums<'a> {
     pub(crate) candidates: &'a mut Vec<[u32; 3]>,
     /// The readings of the ball pairs among them, in their order, kept likewise.
     pub(crate) ball_readings: &'a mut Vec<BallReading>,
-    /// With bonds: per candidate, in their order, the normal force the law reads for a pair of
-    /// two granules (simulated N; 0 for a pair with a boundary or not read).
-    pub(crate) pair_forces: Option<&'a mut Vec<f64>>,
 }
 
 /// Zeroes the sums and fills them from the narrow phase, in the narrow phase's pair order
@@ -663,11 +660,7 @@ pub(crate) fn gather(gx: &GatherContext<'_>, sums: GranuleSums<'_>) -> GatherOut
         sums,
         candidates,
         ball_readings,
-        mut pair_forces,
     } = sums;
-    if let Some(forces) = pair_forces.as_deref_mut() {
-        forces.clear();
-    }
     sums.iter_mut().for_each(|s| *s = ContactSum::default());
     let mut out = GatherOutput::default();
     if params.dt <= 0.0 {
@@ -745,20 +738,10 @@ pub(crate) fn gather(gx: &GatherContext<'_>, sums: GranuleSums<'_>) -> GatherOut
                 sum.force += reading.law_force;
                 sum.stiffness += reading.relief;
             }
-            if let Some(forces) = pair_forces.as_deref_mut() {
-                forces.push(reading.law_force);
-            }
             continue;
         }
         let pair = &edges[c[0] as usize].weight;
-        let reading = read_pair(pair, unslot(c[1]), unslot(c[2]), &cx, &mut others);
-        if let Some(forces) = pair_forces.as_deref_mut() {
-            let two = reading
-                .as_ref()
-                .filter(|r| r.granules.iter().all(Option::is_some));
-            forces.push(two.map_or(0.0, |r| r.law_force));
-        }
-        if let Some(reading) = reading {
+        if let Some(reading) = read_pair(pair, unslot(c[1]), unslot(c[2]), &cx, &mut others) {
             apply_reading(&reading, sums, &mut out);
         }
     }

@@ -80,7 +80,6 @@ fn skipping_pairs_apart_changes_no_sum() {
                     sums: &mut sa,
                     candidates: &mut scratch,
                     ball_readings: &mut ball_scratch,
-                    pair_forces: None,
                 },
             );
             let without = gather(
@@ -89,7 +88,6 @@ fn skipping_pairs_apart_changes_no_sum() {
                     sums: &mut sb,
                     candidates: &mut scratch,
                     ball_readings: &mut ball_scratch,
-                    pair_forces: None,
                 },
             );
             assert_eq!(sa, sb, "{law_force:?} sums differ at step {step}");
