@@ -379,8 +379,9 @@ impl PowderPipeline {
     /// `max(0, ...)` would be a silent zero); a law fed a non-finite pressure
     /// ([`GranuleState::step`]). The misuse: an update with no Rapier step since the last
     /// ([`PowderError::NotStepped`]), told by the contacts of the colliders the last update
-    /// resized and by the granule bodies that were moving; a world at rest whose last
-    /// update resized nothing cannot tell, and [`PowderPipeline::step_world`] cannot repeat.
+    /// resized and by the granule bodies the step before it moved; a world at rest whose
+    /// last update resized nothing cannot tell, nor can a repeat of the first update that
+    /// resized nothing, and [`PowderPipeline::step_world`] cannot repeat.
     pub fn update(&mut self, sets: RapierSets<'_>) -> Result<StepReport, PowderError> {
         let RapierSets {
             bodies,
