@@ -13,6 +13,7 @@
 //! | one evaluation | [`press_fills`] | the scene pressed from `fills` fills ([`fill_scenes`]: granule seeds `seed`, `seed + 1`, ...), on rayon's threads |
 //! | the fills' curve | [`fill_densities`] | at each measured pressure, the mean of the fills' densities and their spread |
 //! | the residual | [`residual_of_fills`], [`residual`] (one fill) | `sqrt(mean (D_sim(P_i) - D_i)^2)` over the measured points, `D_sim` the fills' mean |
+//! | the verdict | [`fit_verdict`] | converged when the residual is within [`CONVERGED_RESIDUAL_FACTOR`] of the fills' mean's own scatter and the best points lie within [`CONVERGED_SPAN`] of each other |
 //!
 //! The simulated density of one fill at a measured pressure is read off its held points
 //! ([`simulated_density_at`]): linear between them ([`CompactionCurve::density_at`]); below
@@ -366,9 +367,129 @@ pub fn residual_of_fills(measured: &CompactionCurve, fills: &[CompactionCurve]) 
     }
 }
 
+/// A fit has converged only when its residual's rms is at most this many times the scatter
+/// of the fills' mean (`fill_spread_rms / sqrt(fills)`): the curve a perfect material would
+/// leave, within twice its noise.
+pub const CONVERGED_RESIDUAL_FACTOR: f64 = 2.0;
+
+/// A fit has converged only when its `parameters + 1` best points on the optimiser's path lie
+/// within this of each other in every coordinate (`ln c0`, `ln h`, `logit alpha_min`): 0.05,
+/// 5% in the parameters.
+pub const CONVERGED_SPAN: f64 = 0.05;
+
+/// How a fit ended: converged, or stopped, with why and what to try.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitVerdict {
+    /// Whether both rules of [`fit_verdict`] hold.
+    pub converged: bool,
+    /// One line: what the rules found.
+    pub reason: String,
+    /// What to try when it did not converge.
+    pub advice: Option<String>,
+    /// The scatter of the fills' mean, `fill_spread_rms / sqrt(fills)` (relative density;
+    /// `None` with one fill, whose scatter the fit cannot know).
+    pub noise_rms: Option<f64>,
+    /// The best points' largest span in one coordinate (`None` for a start pressed alone).
+    pub span: Option<f64>,
+}
+
+/// The verdict on a fit whose best residual is `residual_rms`, whose fills (`fills` of them)
+/// spread by `fill_spread_rms` about their mean at the fit, and whose best points span `span`
+/// in their coordinates (`None`: no fit was run). Converged needs both rules:
+/// `residual_rms <= CONVERGED_RESIDUAL_FACTOR fill_spread_rms / sqrt(fills)` and
+/// `span <= CONVERGED_SPAN`.
+pub fn fit_verdict(
+    residual_rms: f64,
+    fill_spread_rms: f64,
+    fills: usize,
+    span: Option<f64>,
+) -> FitVerdict {
+    let noise = (fills > 1).then(|| fill_spread_rms / (fills as f64).sqrt());
+    let stopped = |reason: String, advice: &str| FitVerdict {
+        converged: false,
+        reason,
+        advice: Some(advice.to_string()),
+        noise_rms: noise,
+        span,
+    };
+    let Some(span_value) = span else {
+        return stopped(
+            "not fitted: the start pressed alone".into(),
+            "run without --press-only to fit",
+        );
+    };
+    let Some(noise_value) = noise else {
+        return stopped(
+            format!(
+                "unknown: residual rms {residual_rms:.4} against one fill, whose scatter the fit cannot know"
+            ),
+            "fit the mean of 2 fills or more (--fills 4)",
+        );
+    };
+    let within_noise = residual_rms <= CONVERGED_RESIDUAL_FACTOR * noise_value;
+    if !within_noise {
+        return stopped(
+            format!(
+                "did not fit: residual rms {residual_rms:.4} is {:.1} times the fills' mean's scatter {noise_value:.4} (at most {CONVERGED_RESIDUAL_FACTOR})",
+                residual_rms / noise_value
+            ),
+            "the model may not follow this curve, or the search stopped beside it: start from \
+             another material (--material), widen the first simplex (--step), fit alpha_min \
+             too (--fit alpha_min) or try another use_hardening model; a measured curve that \
+             scatters by more than the fills needs more measured points, not more fills",
+        );
+    }
+    let settled = span_value <= CONVERGED_SPAN;
+    if !settled {
+        return stopped(
+            format!(
+                "stopped before the parameters settled: the best points span {span_value:.3} in their coordinates (at most {CONVERGED_SPAN}), the residual rms {residual_rms:.4} within the fills' scatter"
+            ),
+            "the curve may not pin the parameters down: lower --tolerance, raise --max-iters \
+             or add fills (--fills) so that the residual tells the points apart",
+        );
+    }
+    FitVerdict {
+        converged: true,
+        reason: format!(
+            "converged: residual rms {residual_rms:.4} within {CONVERGED_RESIDUAL_FACTOR} times the fills' mean's scatter {noise_value:.4}, the best points within {span_value:.3} of each other"
+        ),
+        advice: None,
+        noise_rms: noise,
+        span,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_fit_converges_only_within_the_fills_scatter_and_a_small_span() {
+        // The recovery of docs/calibration.md: rms 0.0056, 4 fills spreading 0.0093.
+        let v = fit_verdict(0.0056, 0.0093, 4, Some(0.02));
+        assert!(v.converged, "{v:?}");
+        assert_eq!(v.advice, None);
+        assert!((v.noise_rms.unwrap() - 0.00465).abs() < 1e-12);
+        // A curve the fit did not reach: rms 0.026 against the same noise.
+        let v = fit_verdict(0.026, 0.009, 4, Some(0.01));
+        assert!(!v.converged);
+        assert!(v.reason.starts_with("did not fit"), "{}", v.reason);
+        assert!(v.reason.contains("5.8 times"), "{}", v.reason);
+        // Within the noise but the simplex still wide.
+        let v = fit_verdict(0.005, 0.009, 4, Some(0.2));
+        assert!(!v.converged);
+        assert!(v.reason.starts_with("stopped before"), "{}", v.reason);
+        // The bounds themselves pass; NaN fails.
+        assert!(fit_verdict(0.009, 0.009, 4, Some(CONVERGED_SPAN)).converged);
+        assert!(!fit_verdict(f64::NAN, 0.009, 4, Some(0.0)).converged);
+        assert!(!fit_verdict(0.001, 0.009, 4, Some(f64::NAN)).converged);
+        // One fill: its scatter is unknown; no fit: not fitted.
+        let v = fit_verdict(0.001, 0.0, 1, Some(0.0));
+        assert!(!v.converged && v.noise_rms.is_none(), "{v:?}");
+        let v = fit_verdict(0.001, 0.009, 4, None);
+        assert!(!v.converged && v.reason.starts_with("not fitted"), "{v:?}");
+    }
 
     fn read(text: &str) -> Result<CompactionCurve, PowderError> {
         measured_from_csv(text.as_bytes(), "m.csv")

@@ -150,6 +150,15 @@ fn a_pressed_material_is_recovered_from_its_own_curve() {
     // The fills scatter: a spread of 0 would mean one fill pressed N times.
     let spread = summary["fill_spread_rms"].as_f64().unwrap();
     assert!(spread > 1e-4 && spread < 0.03, "fill spread {spread}");
+    // The verdict follows its two rules from the summary's own figures.
+    let verdict = &summary["verdict"];
+    let noise = spread / (app::DEFAULT_FILLS as f64).sqrt();
+    assert!((verdict["noise_rms"].as_f64().unwrap() - noise).abs() < 1e-12);
+    let span = verdict["span"].as_f64().expect("a fit ran");
+    let converged = rms <= rapier_powder::calibrate::CONVERGED_RESIDUAL_FACTOR * noise
+        && span <= rapier_powder::calibrate::CONVERGED_SPAN;
+    assert_eq!(verdict["converged"].as_bool(), Some(converged), "{verdict}");
+    assert_eq!(verdict["advice"].is_null(), converged, "{verdict}");
 
     // fit.csv: one row per measured point, the measured column as read.
     let fit = std::fs::read_to_string(out.join("fit.csv")).unwrap();

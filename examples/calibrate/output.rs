@@ -2,7 +2,9 @@
 
 use std::path::Path;
 
-use rapier_powder::calibrate::{Residual, evaluation_scene, residual_of_fills};
+use rapier_powder::calibrate::{
+    FitVerdict, Residual, evaluation_scene, fit_verdict, residual_of_fills,
+};
 use rapier_powder::curve::CompactionCurve;
 use rapier_powder::report::{LinePlot, Mark, write_csv};
 use serde::Serialize;
@@ -69,6 +71,9 @@ pub struct Summary {
     pub iterations: u64,
     /// Why the optimiser stopped.
     pub termination: String,
+    /// Whether the fit converged (`rapier_powder::calibrate::fit_verdict`), why, and what to
+    /// try when it did not.
+    pub verdict: FitVerdict,
     /// Wall time of this command, s.
     pub wall_time_s: f64,
 }
@@ -184,6 +189,12 @@ pub fn write(
         press_runs: cache.press_runs(),
         iterations: result.iterations,
         termination: result.termination.clone(),
+        verdict: fit_verdict(
+            r.rms,
+            spread_rms,
+            calibration.fills,
+            best_span(calibration, cache, result),
+        ),
         wall_time_s,
     };
     std::fs::write(
@@ -191,6 +202,34 @@ pub fn write(
         serde_json::to_string_pretty(&summary)?,
     )?;
     Ok(summary)
+}
+
+/// The largest span in one coordinate of the `parameters + 1` best points on the optimiser's
+/// path (the simplex it ended on, or near it); `None` when no fit ran (`--press-only`).
+fn best_span(calibration: &Calibration, cache: &Cache, result: &FitResult) -> Option<f64> {
+    if result.iterations == 0 {
+        return None;
+    }
+    let measured = calibration.measured_curve();
+    let mut path: Vec<(f64, &Vec<f64>)> = result
+        .used
+        .iter()
+        .filter_map(|k| cache.entries.get(k))
+        .map(|(u, fills)| (residual_of_fills(&measured, fills).rms, u))
+        .collect();
+    path.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = calibration.spec.parameters.len();
+    let best = &path[..path.len().min(n + 1)];
+    (0..n)
+        .map(|i| {
+            let (lo, hi) = best
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                    (lo.min(p.1[i]), hi.max(p.1[i]))
+                });
+            hi - lo
+        })
+        .reduce(f64::max)
 }
 
 /// The fills' spread: its rms over the measured pressures and its largest value.
@@ -261,13 +300,17 @@ pub fn print(summary: &Summary, out: &Path) {
         summary.fills, summary.fill_spread_rms, summary.fill_spread_max
     );
     println!(
-        "  evaluations      {} ({} on the optimiser's path), {} press runs, {} iterations ({})",
+        "  evaluations      {} ({} on the optimiser's path), {} press runs, {} iterations (the optimiser: {})",
         summary.evaluations,
         summary.evaluations_used,
         summary.press_runs,
         summary.iterations,
         summary.termination
     );
+    println!("  verdict          {}", summary.verdict.reason);
+    if let Some(advice) = &summary.verdict.advice {
+        println!("  what to try      {advice}");
+    }
     println!("  wall time        {:.1} s", summary.wall_time_s);
     println!("  results in {}", out.display());
     println!(
