@@ -172,6 +172,43 @@ fn a_pressed_material_is_recovered_from_its_own_curve() {
 }
 
 /// The manifest's command: `CALIBRATE_JOB_ARGS` holds the arguments a manifest line gave.
+/// A fit that ends far from the curve (one iteration from MCC towards a curve denser at 5 MPa
+/// than MCC at 100) says it did not fit, with what to try, however its optimiser stopped.
+#[test]
+fn a_fit_far_from_its_curve_says_it_did_not_fit() {
+    let dir = out_dir("calibrate_no_fit");
+    let measured = dir.join("measured.csv");
+    write_measured(
+        &measured,
+        &[(5.0, 0.90), (10.0, 0.91), (20.0, 0.92), (40.0, 0.93)],
+    );
+    let out = dir.join("fit");
+    app::run(&args(&[
+        "--measured",
+        measured.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--max-iters",
+        "1",
+        "--fills",
+        "2",
+        "--quiet",
+    ]))
+    .unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let verdict = &summary["verdict"];
+    assert_eq!(verdict["converged"].as_bool(), Some(false), "{verdict}");
+    let reason = verdict["reason"].as_str().unwrap();
+    assert!(reason.starts_with("did not fit"), "{reason}");
+    assert!(verdict["advice"].as_str().unwrap().contains("--material"));
+    let rms = summary["residual_rms"].as_f64().unwrap();
+    assert!(
+        rms > rapier_powder::calibrate::CONVERGED_RESIDUAL_FACTOR
+            * verdict["noise_rms"].as_f64().unwrap()
+    );
+}
+
 #[test]
 #[ignore = "run by the jobs test's manifest, not on its own"]
 fn job_runner() {
