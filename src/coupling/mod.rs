@@ -194,8 +194,10 @@ pub struct PowderPipeline {
     /// A few moving granule bodies as the last update left them: a step moves them
     /// (`stepped.rs`).
     motion_probes: Vec<stepped::MotionProbe>,
-    /// The motion candidates' translations at the last update (`stepped.rs`).
+    /// The motion candidates' translations at the last update (`stepped.rs`), and the
+    /// update's before, kept to reuse their allocations.
     motion_seen: Vec<stepped::SeenBody>,
+    motion_seen_before: Vec<stepped::SeenBody>,
     last: StepReport,
     timings: UpdateTimings,
 }
@@ -238,6 +240,7 @@ impl PowderPipeline {
             step_probes: Vec::new(),
             motion_probes: Vec::new(),
             motion_seen: Vec::new(),
+            motion_seen_before: Vec::new(),
             last: StepReport::default(),
             timings: UpdateTimings::default(),
         })

@@ -106,7 +106,11 @@ impl PowderPipeline {
     /// choice.
     pub(super) fn record_motion_probes(&mut self, colliders: &ColliderSet, bodies: &RigidBodySet) {
         self.motion_probes.clear();
-        let seen_before = std::mem::take(&mut self.motion_seen);
+        // The last update's candidates move to the spare buffer, this update's fill the other
+        // (both kept: no allocation a step).
+        std::mem::swap(&mut self.motion_seen, &mut self.motion_seen_before);
+        self.motion_seen.clear();
+        let seen_before = &self.motion_seen_before;
         let n = self.table.handles.len();
         let stride = n.div_ceil(MOTION_CANDIDATES).max(1);
         for i in (0..n).step_by(stride) {
