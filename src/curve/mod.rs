@@ -45,13 +45,17 @@ pub use work::CompactionWork;
 use fits::{HeckelFit, KawakitaFit};
 
 /// One held point: the punch pressure and the compact's relative density with the punch at
-/// rest.
+/// rest, and the granules' mean `alpha` there when the curve came from a press record.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeldPoint {
     /// Upper punch pressure, MPa.
     pub pressure_mpa: f64,
     /// Relative density (solid volume over the volume between the punches).
     pub relative_density: f64,
+    /// The granules' mass-weighted mean `alpha` (`None` for a measured curve): what
+    /// `calibrate::search` maps one material's curve onto another's by.
+    #[serde(default)]
+    pub mean_alpha: Option<f64>,
 }
 
 /// The held points of one compression, in the order recorded.
@@ -69,8 +73,16 @@ impl CompactionCurve {
                 .map(|(pressure_mpa, relative_density)| HeldPoint {
                     pressure_mpa,
                     relative_density,
+                    mean_alpha: None,
                 })
                 .collect(),
+        }
+    }
+
+    /// A curve from held points, in the order given.
+    pub fn from_held(points: impl IntoIterator<Item = HeldPoint>) -> CompactionCurve {
+        CompactionCurve {
+            points: points.into_iter().collect(),
         }
     }
 

@@ -4,16 +4,17 @@
 //! which knows nothing of the press; this file reads the press's rows into them.
 
 use super::{Phase, PressRow};
-use crate::curve::{CompactionCurve, CompactionWork, MovingRowExcess};
+use crate::curve::{CompactionCurve, CompactionWork, HeldPoint, MovingRowExcess};
 
 impl CompactionCurve {
-    /// The held points of a press record ([`PressRow::is_held`]), in the order recorded.
+    /// The held points of a press record ([`PressRow::is_held`]), in the order recorded, with
+    /// their mean `alpha`.
     pub fn from_rows(rows: &[PressRow]) -> CompactionCurve {
-        CompactionCurve::from_points(
-            rows.iter()
-                .filter(|r| r.is_held())
-                .map(|r| (r.punch_pressure_mpa, r.relative_density)),
-        )
+        CompactionCurve::from_held(rows.iter().filter(|r| r.is_held()).map(|r| HeldPoint {
+            pressure_mpa: r.punch_pressure_mpa,
+            relative_density: r.relative_density,
+            mean_alpha: Some(r.mean_alpha),
+        }))
     }
 }
 

@@ -1,9 +1,10 @@
-//! Calibration against a measured in-die curve: the pieces an optimiser needs.
+//! Calibration against a measured in-die curve: the pieces a fit needs.
 //!
 //! A calibration moves a few material parameters until the press, run on a calibration scene,
 //! reproduces a measured loading curve. This module holds what every route to that fit shares
-//! (an in-process optimiser, jobs on a batch scheduler, a parameter sweep); the optimiser
-//! itself lives with its driver (`examples/calibrate/`).
+//! (an in-process fit, jobs on a batch scheduler, a parameter sweep): the evaluation, the
+//! residual, the search through the law ([`search`]), the uncertainty ([`uncertainty`]) and
+//! the verdict; the rounds that drive them live with their driver (`examples/calibrate/`).
 //!
 //! | step | function | rule |
 //! |---|---|---|
@@ -13,7 +14,9 @@
 //! | one evaluation | [`press_fills`] | the scene pressed from `fills` fills ([`fill_scenes`]: granule seeds `seed`, `seed + 1`, ...), on rayon's threads |
 //! | the fills' curve | [`fill_densities`] | at each measured pressure, the mean of the fills' densities and their spread |
 //! | the residual | [`residual_of_fills`], [`residual`] (one fill) | `sqrt(mean (D_sim(P_i) - D_i)^2)` over the measured points, `D_sim` the fills' mean |
-//! | the verdict | [`fit_verdict`] | converged when the residual is within [`CONVERGED_RESIDUAL_FACTOR`] of the fills' mean's own scatter and the best points lie within [`CONVERGED_SPAN`] of each other |
+//! | the search | [`search::search`] | the measured curve through the law: pressed fills mapped onto every candidate of a grid over the plausible ranges ([`search::SearchRange`]) |
+//! | what the curve determines | [`uncertainty::uncertainty`] | each coordinate's standard error and their correlation, `s^2 (J^T J)^-1` |
+//! | the verdict | [`fit_verdict`] | converged when the residual is within [`CONVERGED_RESIDUAL_FACTOR`] of the fills' mean's own scatter and the last search's best lies within [`CONVERGED_SPAN`] of the fit |
 //!
 //! The simulated density of one fill at a measured pressure is read off its held points
 //! ([`simulated_density_at`]): linear between them ([`CompactionCurve::density_at`]); below
@@ -23,7 +26,7 @@
 //! Why fills: a small bed's held curve is one realisation of its fill. Its force chains form
 //! and give way differently for another fill or for a change of the parameters in their last
 //! bits, which moves single held points by a per cent or two in density at the same pressure;
-//! an optimiser reading one fill stops wherever that scatter lets it. The mean over `N` fills
+//! a fit reading one fill stops wherever that scatter lets it. The mean over `N` fills
 //! scatters about `1 / sqrt(N)` as much (docs/calibration.md has the calibration scene's
 //! figures).
 //!
@@ -52,6 +55,9 @@ use crate::config::Material;
 use crate::curve::CompactionCurve;
 use crate::error::PowderError;
 use crate::press::{Press, PressConfig};
+
+pub mod search;
+pub mod uncertainty;
 
 /// The fewest measured points a calibration accepts: two parameters (three with `alpha_min`)
 /// and one more to tell a fit from an interpolation.
@@ -88,6 +94,24 @@ impl Parameter {
             Parameter::Compressibility => material.compressibility,
             Parameter::Hardening => material.hardening.unwrap_or(0.0),
             Parameter::AlphaMin => material.alpha_min,
+        }
+    }
+
+    /// The parameter's coordinate at `value`, the scale a search and a fit move it on:
+    /// `ln value` for `compressibility` and `hardening` (positive and scale-like),
+    /// `ln(value / (1 - value))` for `alpha_min` (in (0, 1)).
+    pub fn coordinate(self, value: f64) -> f64 {
+        match self {
+            Parameter::AlphaMin => (value / (1.0 - value)).ln(),
+            _ => value.ln(),
+        }
+    }
+
+    /// The value at coordinate `u` (the inverse of [`Parameter::coordinate`]).
+    pub fn value(self, u: f64) -> f64 {
+        match self {
+            Parameter::AlphaMin => 1.0 / (1.0 + (-u).exp()),
+            _ => u.exp(),
         }
     }
 
@@ -372,9 +396,8 @@ pub fn residual_of_fills(measured: &CompactionCurve, fills: &[CompactionCurve]) 
 /// leave, within twice its noise.
 pub const CONVERGED_RESIDUAL_FACTOR: f64 = 2.0;
 
-/// A fit has converged only when its `parameters + 1` best points on the optimiser's path lie
-/// within this of each other in every coordinate (`ln c0`, `ln h`, `logit alpha_min`): 0.05,
-/// 5% in the parameters.
+/// A fit has converged only when its last search's best lies within this of the fit's point
+/// in every coordinate (`ln c0`, `ln h`, `logit alpha_min`): 0.05, 5% in the parameters.
 pub const CONVERGED_SPAN: f64 = 0.05;
 
 /// How a fit ended: converged, or stopped, with why and what to try.
@@ -389,13 +412,14 @@ pub struct FitVerdict {
     /// The scatter of the fills' mean, `fill_spread_rms / sqrt(fills)` (relative density;
     /// `None` with one fill, whose scatter the fit cannot know).
     pub noise_rms: Option<f64>,
-    /// The best points' largest span in one coordinate (`None` for a start pressed alone).
+    /// How far the last search's best lies from the fit, largest over the coordinates (`None`
+    /// for a start pressed alone).
     pub span: Option<f64>,
 }
 
-/// The verdict on a fit whose best residual is `residual_rms`, whose fills (`fills` of them)
-/// spread by `fill_spread_rms` about their mean at the fit, and whose best points span `span`
-/// in their coordinates (`None`: no fit was run). Converged needs both rules:
+/// The verdict on a fit whose residual is `residual_rms`, whose fills (`fills` of them)
+/// spread by `fill_spread_rms` about their mean at the fit, and whose last search's best lies
+/// `span` from it in its coordinates (`None`: no fit was run). Converged needs both rules:
 /// `residual_rms <= CONVERGED_RESIDUAL_FACTOR fill_spread_rms / sqrt(fills)` and
 /// `span <= CONVERGED_SPAN`.
 pub fn fit_verdict(
@@ -433,26 +457,26 @@ pub fn fit_verdict(
                 "did not fit: residual rms {residual_rms:.4} is {:.1} times the fills' mean's scatter {noise_value:.4} (at most {CONVERGED_RESIDUAL_FACTOR})",
                 residual_rms / noise_value
             ),
-            "the model may not follow this curve, or the search stopped beside it: start from \
-             another material (--material), widen the first simplex (--step), fit alpha_min \
-             too (--fit alpha_min) or try another use_hardening model; a measured curve that \
-             scatters by more than the fills needs more measured points, not more fills",
+            "the model may not follow this curve: try another use_hardening model or fit \
+             alpha_min too (--fit alpha_min); if a parameter ended at its range's end, widen \
+             the range (--range); a measured curve that scatters by more than the fills needs \
+             more measured points, not more fills",
         );
     }
     let settled = span_value <= CONVERGED_SPAN;
     if !settled {
         return stopped(
             format!(
-                "stopped before the parameters settled: the best points span {span_value:.3} in their coordinates (at most {CONVERGED_SPAN}), the residual rms {residual_rms:.4} within the fills' scatter"
+                "stopped before the parameters settled: the last search's best lies {span_value:.3} from the fit in its coordinates (at most {CONVERGED_SPAN}), the residual rms {residual_rms:.4} within the fills' scatter"
             ),
-            "the curve may not pin the parameters down: lower --tolerance, raise --max-iters \
-             or add fills (--fills) so that the residual tells the points apart",
+            "the search was still moving: raise --max-rounds, or add fills (--fills) so that \
+             each press scatters less",
         );
     }
     FitVerdict {
         converged: true,
         reason: format!(
-            "converged: residual rms {residual_rms:.4} within {CONVERGED_RESIDUAL_FACTOR} times the fills' mean's scatter {noise_value:.4}, the best points within {span_value:.3} of each other"
+            "converged: residual rms {residual_rms:.4} within {CONVERGED_RESIDUAL_FACTOR} times the fills' mean's scatter {noise_value:.4}, the last search's best within {span_value:.3} of the fit"
         ),
         advice: None,
         noise_rms: noise,
