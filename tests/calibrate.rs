@@ -1,14 +1,16 @@
 //! The calibrate example (`examples/calibrate/`), end to end:
-//! - recovery: the default MCC material (c0 689, h 6.49) pressed on the calibration scene from
-//!   the default number of fills gives their mean curve at 12 pressures from 5 to 200 MPa;
-//!   calibrated from that curve with the same fills, starting 14% and 10% off, in 10
-//!   Nelder-Mead iterations, the fit finds c0 and h within 10% and the curve within 0.01 in
-//!   relative density (rms; the mean of the fills scatters by about 0.005 between
-//!   neighbouring parameter sets);
+//! - recovery from the default start (MCC, c0 689, h 6.49) of three materials far from it
+//!   (softer: c0 2000, h 5; harder: c0 200, h 6; more strongly hardening: c0 1500, h 10),
+//!   each synthesised on the calibration scene from [`MEASURED_FILLS`] fills with granule seeds
+//!   the calibration does not use (101 on), read at 12 pressures from 5 MPa to 200 MPa (or the
+//!   fills' last held pressure): the fit finds c0 and h within 10% and the curve within 0.01 in
+//!   relative density (rms), and its summary carries the verdict, each parameter's standard
+//!   error and their correlation;
+//! - a curve no model follows (a jump in density between two pressures) gets the verdict "did
+//!   not fit";
 //! - jobs: `--emit-jobs`, the manifest run by a shell loop, `--collect` until it finishes,
-//!   give the same fit, bit for bit, as the fit in-process one evaluation at a time (on the
-//!   curve's points up to 60 MPa, a short stroke, two fills a job and two iterations: the
-//!   route is what is checked);
+//!   give the same fit, bit for bit, as the fit in-process (on the curve's points up to 60 MPa,
+//!   a short stroke, two fills a job and two rounds: the route is what is checked);
 //! - bad arguments are errors naming the argument.
 //!
 //! The manifest's commands run this test binary's `job_runner` (through a small shell script
@@ -54,27 +56,48 @@ fn scene() -> PressConfig {
     PressConfig::from_ron_file(root().join("assets/calibration_scene.ron")).unwrap()
 }
 
-/// The pressures of the measured curve, MPa.
-const PRESSURES: [f64; 12] = [
-    5.0, 10.0, 20.0, 30.0, 45.0, 60.0, 80.0, 100.0, 125.0, 150.0, 175.0, 200.0,
-];
+/// Fills the measured curves are the mean of: a measured curve is a large tablet's, far less
+/// noisy than one fill of the calibration scene (whose spread is 0.009-0.015 in relative
+/// density).
+const MEASURED_FILLS: usize = 16;
 
-/// The scene's own material pressed to 200 MPa from the calibration's default fills, read the
-/// way a calibration reads an evaluation: the fills' mean density at each of [`PRESSURES`].
+/// The first granule seed of the measured curves' fills: the calibration's are 1 to 4.
+const MEASURED_SEED: u64 = 101;
+
+/// `(c0, h)` pressed on the calibration scene from `fills` fills (seeds from
+/// [`MEASURED_SEED`]), their mean density at 12 pressures evenly spaced in `ln P` from 5 MPa to
+/// 200 MPa or the lowest last held pressure of the fills, if lower.
+fn synthesise(c0: f64, h: f64, fills: usize) -> CompactionCurve {
+    let mut config = scene();
+    config.material.compressibility = c0;
+    config.material.hardening = Some(h);
+    config.granules.seed = MEASURED_SEED;
+    config.compression.target_pressure_mpa = 200.0;
+    let fills = press_fills(&config, fills).unwrap();
+    let top = fills
+        .iter()
+        .filter_map(|c| c.last().map(|p| p.pressure_mpa))
+        .fold(200.0, f64::min);
+    let pressures: Vec<f64> = (0..12)
+        .map(|k| 5.0 * (top / 5.0f64).powf(k as f64 / 11.0))
+        .collect();
+    let d = fill_densities(&pressures, &fills);
+    println!(
+        "c0 {c0}, h {h}, {} fills: P {pressures:.1?}, D {:.4?}, spread {:.4?}",
+        fills.len(),
+        d.mean,
+        d.spread
+    );
+    CompactionCurve::from_points(pressures.into_iter().zip(d.mean))
+}
+
+/// The scene's own material (MCC) from the calibration's default number of fills: the jobs
+/// test's curve (the route is what it checks, not the fit).
 fn truth() -> &'static CompactionCurve {
     static CURVE: OnceLock<CompactionCurve> = OnceLock::new();
     CURVE.get_or_init(|| {
-        let mut config = scene();
-        config.compression.target_pressure_mpa = 200.0;
-        let fills = press_fills(&config, app::DEFAULT_FILLS).unwrap();
-        let d = fill_densities(&PRESSURES, &fills);
-        println!(
-            "truth, {} fills: D {:.4?}, spread {:.4?}",
-            fills.len(),
-            d.mean,
-            d.spread
-        );
-        CompactionCurve::from_points(PRESSURES.into_iter().zip(d.mean))
+        let m = scene().material;
+        synthesise(m.compressibility, m.hardening.unwrap(), app::DEFAULT_FILLS)
     })
 }
 
@@ -105,43 +128,38 @@ fn args(list: &[&str]) -> app::Args {
     app::Args::try_parse_from(std::iter::once("calibrate").chain(list.iter().copied())).unwrap()
 }
 
-#[test]
-fn a_pressed_material_is_recovered_from_its_own_curve() {
-    let dir = out_dir("calibrate_recovery");
+/// Calibrates from the defaults against the curve of (c0, h) and checks the recovery.
+fn recover(name: &str, c0: f64, h: f64) {
+    let dir = out_dir(&format!("calibrate_recovery_{name}"));
     let measured = dir.join("measured.csv");
-    write_measured(&measured, &truth().pairs());
-    let start = start_material(&dir, 592.5, 5.84);
+    let curve = synthesise(c0, h, MEASURED_FILLS);
+    write_measured(&measured, &curve.pairs());
     let out = dir.join("fit");
-    let a = args(&[
+    app::run(&args(&[
         "--measured",
         measured.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
-        "--material",
-        start.to_str().unwrap(),
-        "--max-iters",
-        "10",
         "--quiet",
-    ]);
-    app::run(&a).unwrap();
+    ]))
+    .unwrap();
 
     let fitted = Material::from_ron_file(out.join("material.ron")).unwrap();
-    let truth_material = scene().material;
-    let c0 = fitted.compressibility / truth_material.compressibility - 1.0;
-    let h = fitted.hardening.unwrap() / truth_material.hardening.unwrap() - 1.0;
+    let dc0 = fitted.compressibility / c0 - 1.0;
+    let dh = fitted.hardening.unwrap() / h - 1.0;
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     println!(
-        "c0 {:.1} ({:+.1}%), h {:.3} ({:+.1}%), {summary}",
+        "{name}: c0 {:.1} ({:+.1}%), h {:.3} ({:+.1}%), {summary:#}",
         fitted.compressibility,
-        100.0 * c0,
+        100.0 * dc0,
         fitted.hardening.unwrap(),
-        100.0 * h
+        100.0 * dh
     );
-    assert!(c0.abs() < 0.1, "c0 off by {:.1}%", 100.0 * c0);
-    assert!(h.abs() < 0.1, "h off by {:.1}%", 100.0 * h);
+    assert!(dc0.abs() < 0.1, "{name}: c0 off by {:.1}%", 100.0 * dc0);
+    assert!(dh.abs() < 0.1, "{name}: h off by {:.1}%", 100.0 * dh);
     let rms = summary["residual_rms"].as_f64().unwrap();
-    assert!(rms < 0.01, "the curve is off by {rms} rms");
+    assert!(rms < 0.01, "{name}: the curve is off by {rms} rms");
     assert_eq!(summary["fills"].as_u64(), Some(app::DEFAULT_FILLS as u64));
     assert_eq!(
         summary["press_runs"].as_u64(),
@@ -159,28 +177,74 @@ fn a_pressed_material_is_recovered_from_its_own_curve() {
         && span <= rapier_powder::calibrate::CONVERGED_SPAN;
     assert_eq!(verdict["converged"].as_bool(), Some(converged), "{verdict}");
     assert_eq!(verdict["advice"].is_null(), converged, "{verdict}");
+    // Each parameter's standard error, its interval about the value, and the correlation.
+    let parameters = summary["parameters"].as_array().unwrap();
+    assert_eq!(parameters.len(), 2);
+    for p in parameters {
+        let e = p["standard_error"].as_f64().expect("a standard error");
+        assert!(e > 0.0 && e < 0.5, "{p}");
+        let lo = p["interval"][0].as_f64().unwrap();
+        let hi = p["interval"][1].as_f64().unwrap();
+        let v = p["value"].as_f64().unwrap();
+        assert!(lo < v && v < hi, "{p}");
+    }
+    let rho = summary["correlation"][0][1].as_f64().unwrap();
+    assert!(rho.abs() <= 1.0 && summary["correlation"][1][0].as_f64() == Some(rho));
 
-    // fit.csv: one row per measured point, the measured column as read.
+    // fit.csv: one row per measured point, the measured column as read; evaluations.csv:
+    // every press and every search candidate.
     let fit = std::fs::read_to_string(out.join("fit.csv")).unwrap();
     let mut lines = fit.lines();
     assert_eq!(
         lines.next(),
         Some("pressure_mpa,measured_relative_density,simulated_relative_density,simulated_spread")
     );
-    assert_eq!(lines.count(), truth().len());
+    assert_eq!(lines.count(), curve.len());
     assert!(out.join("fit.png").exists());
+    let evaluations = std::fs::read_to_string(out.join("evaluations.csv")).unwrap();
+    let presses = evaluations
+        .lines()
+        .filter(|l| l.starts_with("press,"))
+        .count();
+    let searched = evaluations
+        .lines()
+        .filter(|l| l.starts_with("search,"))
+        .count();
+    assert_eq!(Some(presses as u64), summary["evaluations"].as_u64());
+    assert_eq!(Some(searched as u64), summary["search_candidates"].as_u64());
 }
 
-/// The manifest's command: `CALIBRATE_JOB_ARGS` holds the arguments a manifest line gave.
-/// A fit that ends far from the curve (one iteration from MCC towards a curve denser at 5 MPa
-/// than MCC at 100) says it did not fit, with what to try, however its optimiser stopped.
 #[test]
-fn a_fit_far_from_its_curve_says_it_did_not_fit() {
+fn a_softer_material_is_recovered_from_the_default_start() {
+    recover("softer", 2000.0, 5.0);
+}
+
+#[test]
+fn a_harder_material_is_recovered_from_the_default_start() {
+    recover("harder", 200.0, 6.0);
+}
+
+#[test]
+fn a_more_strongly_hardening_material_is_recovered_from_the_default_start() {
+    recover("hardening", 1500.0, 10.0);
+}
+
+/// A curve no model follows (a jump of 0.33 in density between 40 and 60 MPa, flat on either
+/// side) says it did not fit, with what to try.
+#[test]
+fn a_curve_no_model_follows_says_it_did_not_fit() {
     let dir = out_dir("calibrate_no_fit");
     let measured = dir.join("measured.csv");
     write_measured(
         &measured,
-        &[(5.0, 0.90), (10.0, 0.91), (20.0, 0.92), (40.0, 0.93)],
+        &[
+            (5.0, 0.45),
+            (20.0, 0.46),
+            (40.0, 0.47),
+            (60.0, 0.80),
+            (80.0, 0.81),
+            (100.0, 0.82),
+        ],
     );
     let out = dir.join("fit");
     app::run(&args(&[
@@ -188,8 +252,8 @@ fn a_fit_far_from_its_curve_says_it_did_not_fit() {
         measured.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
-        "--max-iters",
-        "1",
+        "--max-rounds",
+        "2",
         "--fills",
         "2",
         "--quiet",
@@ -197,11 +261,17 @@ fn a_fit_far_from_its_curve_says_it_did_not_fit() {
     .unwrap();
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    println!("{summary:#}");
     let verdict = &summary["verdict"];
     assert_eq!(verdict["converged"].as_bool(), Some(false), "{verdict}");
     let reason = verdict["reason"].as_str().unwrap();
     assert!(reason.starts_with("did not fit"), "{reason}");
-    assert!(verdict["advice"].as_str().unwrap().contains("--material"));
+    assert!(
+        verdict["advice"]
+            .as_str()
+            .unwrap()
+            .contains("use_hardening")
+    );
     let rms = summary["residual_rms"].as_f64().unwrap();
     assert!(
         rms > rapier_powder::calibrate::CONVERGED_RESIDUAL_FACTOR
@@ -209,6 +279,7 @@ fn a_fit_far_from_its_curve_says_it_did_not_fit() {
     );
 }
 
+/// The manifest's command: `CALIBRATE_JOB_ARGS` holds the arguments a manifest line gave.
 #[test]
 #[ignore = "run by the jobs test's manifest, not on its own"]
 fn job_runner() {
@@ -237,18 +308,16 @@ fn emitted_jobs_run_by_a_shell_loop_collect_to_the_in_process_fit() {
         measured.to_str().unwrap(),
         "--material",
         start.to_str().unwrap(),
-        "--max-iters",
+        "--max-rounds",
         "2",
         "--fills",
         "2",
         "--quiet",
     ];
 
-    // In-process, one evaluation at a time (no speculation; the jobs speculate, two
-    // a round).
     let in_process = dir.join("in_process");
     let mut list = common.to_vec();
-    list.extend(["--out", in_process.to_str().unwrap(), "--batch", "1"]);
+    list.extend(["--out", in_process.to_str().unwrap()]);
     app::run(&args(&list)).unwrap();
 
     // Jobs: emit, run the manifest with a shell loop, collect, until the fit is written.
@@ -264,7 +333,7 @@ fn emitted_jobs_run_by_a_shell_loop_collect_to_the_in_process_fit() {
     .unwrap();
     let runner = format!("sh '{}'", runner.display());
     let mut list = common.to_vec();
-    list.extend(["--emit-jobs", jobs_dir.to_str().unwrap(), "--batch", "2"]);
+    list.extend(["--emit-jobs", jobs_dir.to_str().unwrap()]);
     let calibration = app::setup(&args(&list)).unwrap();
     jobs::create(&jobs_dir, &calibration).unwrap();
     let collected = dir.join("collected");
@@ -291,6 +360,10 @@ fn emitted_jobs_run_by_a_shell_loop_collect_to_the_in_process_fit() {
             .clone()
     };
     assert_eq!(params(&collected), params(&in_process));
+    assert_eq!(
+        read(&collected, "evaluations.csv"),
+        read(&in_process, "evaluations.csv")
+    );
     println!(
         "{rounds} rounds of jobs, {} evaluations; in-process {}",
         read(&collected, "evaluations.csv").lines().count() - 1,
@@ -302,10 +375,13 @@ fn emitted_jobs_run_by_a_shell_loop_collect_to_the_in_process_fit() {
     let expected = evaluation_scene(
         &calibration.scene,
         &calibration.measured_curve(),
-        &fit::values(&calibration.spec, &fit::simplex(&calibration.spec)[0]),
+        &fit::values(&calibration.spec, &fit::start(&calibration.spec)),
     )
     .unwrap();
     assert_eq!(job, expected);
+    // The next press fills the die afresh: its seeds follow the start's two.
+    let second = PressConfig::from_ron_file(jobs_dir.join("jobs/0001.ron")).unwrap();
+    assert_eq!(second.granules.seed, calibration.scene.granules.seed + 2);
     // Its result holds both fills: the scene's seed and the next.
     let result = read(&jobs_dir, "results/0000.csv");
     let seeds: std::collections::BTreeSet<&str> = result
@@ -337,10 +413,29 @@ fn bad_input_is_an_error_naming_it() {
     };
     let e = run(&[]);
     assert!(e.contains("number of measured points = 3"), "{e}");
-    let e = run(&["--step", "0"]);
-    assert!(e.contains("--step = 0 is out of range"), "{e}");
-    let e = run(&["--max-iters", "0"]);
-    assert!(e.contains("--max-iters = 0 is out of range"), "{e}");
+    let measured = dir.join("four.csv");
+    write_measured(
+        &measured,
+        &[(10.0, 0.5), (20.0, 0.6), (40.0, 0.7), (80.0, 0.8)],
+    );
+    let run = |extra: &[&str]| -> String {
+        let mut list = vec!["--measured", measured.to_str().unwrap(), "--out", "unused"];
+        list.extend(extra);
+        app::run(&args(&list)).unwrap_err().to_string()
+    };
+    let e = run(&["--max-rounds", "0"]);
+    assert!(e.contains("--max-rounds = 0 is out of range"), "{e}");
+    let e = run(&["--range", "hardening=2"]);
+    assert!(e.contains("--range hardening=2: no `:`"), "{e}");
+    let e = run(&["--range", "hardness=1:2"]);
+    assert!(e.contains("the name is not compressibility"), "{e}");
+    let e = run(&["--range", "hardening=3:1"]);
+    assert!(
+        e.contains("search range of hardening") && e.contains("3"),
+        "{e}"
+    );
+    let e = run(&["--range", "alpha_min=0.3:0.7"]);
+    assert!(e.contains("alpha_min is not fitted"), "{e}");
     let e = run(&["--fills", "0"]);
     assert!(
         e.contains("--fills = 0 is out of range: allowed [1, 256]"),

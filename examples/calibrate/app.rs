@@ -7,12 +7,13 @@ use std::time::Instant;
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use rapier_powder::Material;
+use rapier_powder::calibrate::search::SearchRange;
 use rapier_powder::calibrate::{
     MAX_FILLS, Parameter, evaluation_scene, press_fills, read_measured_csv,
 };
+use rapier_powder::config::Hardening;
 use rapier_powder::curve::CompactionCurve;
 use rapier_powder::press::PressConfig;
-use rayon::prelude::*;
 
 use crate::fit::{self, Cache, FitSpec, Step};
 use crate::jobs::{self, Calibration, Round};
@@ -53,22 +54,14 @@ pub struct Args {
     /// mean curve fitted, in [1, 256]. With `--run-job`: the fills the job presses.
     #[arg(long, default_value_t = DEFAULT_FILLS)]
     pub fills: usize,
-    /// Nelder-Mead iterations at most, in [1, 1000].
-    #[arg(long, default_value_t = 30)]
-    pub max_iters: u64,
-    /// Stop when the residuals of the simplex's vertices scatter by less than this
-    /// (standard deviation, relative density), in (0, 1).
-    #[arg(long, default_value_t = 1e-3)]
-    pub tolerance: f64,
-    /// The initial simplex's step along each coordinate (ln c0, ln h, logit alpha_min), in
-    /// (0, 3].
-    #[arg(long, default_value_t = 0.3)]
-    pub step: f64,
-    /// Evaluations in one batch at most (in-process: defaults to the threads over the fills,
-    /// rounded up; with `--emit-jobs`: defaults to every point the speculation finds). At
-    /// least 1.
-    #[arg(long)]
-    pub batch: Option<usize>,
+    /// Presses after the start at most, in [1, 100]: each round presses the search's best.
+    #[arg(long, default_value_t = 20)]
+    pub max_rounds: usize,
+    /// The range searched for a parameter, as NAME=LOW:HIGH (compressibility, hardening,
+    /// alpha_min), instead of its plausible range under the scene's hardening model
+    /// (`rapier_powder::calibrate::search::SearchRange::plausible`). Repeatable.
+    #[arg(long, value_name = "NAME=LOW:HIGH")]
+    pub range: Vec<String>,
     /// Write the press runs as jobs into this folder instead of running them.
     #[arg(long, conflicts_with_all = ["collect", "run_job"])]
     pub emit_jobs: Option<PathBuf>,
@@ -112,12 +105,7 @@ pub fn run(args: &Args) -> Result<(), AnyError> {
     let (result, cache) = if args.press_only {
         press_start(&calibration)?
     } else {
-        // An evaluation's fills run side by side: a batch of threads / fills evaluations
-        // keeps every core busy without speculative runs.
-        let width = args
-            .batch
-            .unwrap_or_else(|| rayon::current_num_threads().div_ceil(calibration.fills));
-        fit_in_process(&calibration, width, args.quiet)?
+        fit_in_process(&calibration, args.quiet)?
     };
     let summary = output::write(
         &out,
@@ -154,26 +142,11 @@ fn check_fills(fills: usize) -> Result<(), AnyError> {
 pub fn setup(args: &Args) -> Result<Calibration, AnyError> {
     check_fills(args.fills)?;
     in_range(
-        "max-iters",
-        (1..=1000).contains(&args.max_iters),
-        args.max_iters.to_string(),
-        "[1, 1000]",
+        "max-rounds",
+        (1..=100).contains(&args.max_rounds),
+        args.max_rounds.to_string(),
+        "[1, 100]",
     )?;
-    in_range(
-        "tolerance",
-        args.tolerance > 0.0 && args.tolerance < 1.0,
-        args.tolerance.to_string(),
-        "(0, 1)",
-    )?;
-    in_range(
-        "step",
-        args.step > 0.0 && args.step <= 3.0,
-        args.step.to_string(),
-        "(0, 3]",
-    )?;
-    if let Some(b) = args.batch {
-        in_range("batch", b >= 1, b.to_string(), "[1, inf)")?;
-    }
     let measured_file = args.measured.as_ref().ok_or("--measured is required")?;
     let measured = read_measured_csv(measured_file)?;
     let mut scene = PressConfig::from_ron_file(&args.scene)?;
@@ -181,9 +154,36 @@ pub fn setup(args: &Args) -> Result<Calibration, AnyError> {
         scene.material = Material::from_ron_file(path)?;
         scene.validate()?;
     }
-    let mut parameters = vec![Parameter::Compressibility, Parameter::Hardening];
+    let hardening = scene.settings.use_hardening;
+    // Without hardening the material has no `hardening` to fit.
+    let mut parameters = vec![Parameter::Compressibility];
+    if hardening != Hardening::No {
+        parameters.push(Parameter::Hardening);
+    }
     if args.fit.contains(&Extra::AlphaMin) {
         parameters.push(Parameter::AlphaMin);
+    }
+    let mut ranges: Vec<SearchRange> = parameters
+        .iter()
+        .map(|&p| SearchRange::plausible(p, hardening))
+        .collect();
+    for text in &args.range {
+        let range = parse_range(text)?;
+        let slot = ranges
+            .iter_mut()
+            .find(|r| r.parameter == range.parameter)
+            .ok_or_else(|| {
+                format!(
+                    "--range {text}: {} is not fitted (fitted: {})",
+                    range.parameter.name(),
+                    parameters
+                        .iter()
+                        .map(|p| p.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            })?;
+        *slot = range;
     }
     let start: Vec<f64> = parameters.iter().map(|p| p.get(&scene.material)).collect();
     for (p, &v) in parameters.iter().zip(&start) {
@@ -203,30 +203,77 @@ pub fn setup(args: &Args) -> Result<Calibration, AnyError> {
         spec: FitSpec {
             parameters,
             start,
-            step: args.step,
-            max_iters: args.max_iters,
-            sd_tolerance: args.tolerance,
+            ranges,
+            max_rounds: args.max_rounds,
         },
         fills: args.fills,
-        batch: args.batch,
     })
 }
 
-/// One evaluation: the calibration scene at point `u`, pressed from each fill (on rayon's
-/// threads).
-pub fn evaluate(calibration: &Calibration, u: &[f64]) -> Result<Vec<CompactionCurve>, AnyError> {
-    let config = evaluation_scene(
+/// `NAME=LOW:HIGH` as a search range; the error names the flag and what is wrong.
+fn parse_range(text: &str) -> Result<SearchRange, AnyError> {
+    let bad = |why: &str| {
+        format!("--range {text}: {why} (expected NAME=LOW:HIGH, e.g. hardening=0.5:20)")
+    };
+    let (name, bounds) = text.split_once('=').ok_or_else(|| bad("no `=`"))?;
+    let parameter = [
+        Parameter::Compressibility,
+        Parameter::Hardening,
+        Parameter::AlphaMin,
+    ]
+    .into_iter()
+    .find(|p| p.name() == name.trim())
+    .ok_or_else(|| bad("the name is not compressibility, hardening or alpha_min"))?;
+    let (low, high) = bounds.split_once(':').ok_or_else(|| bad("no `:`"))?;
+    let number = |x: &str| {
+        x.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| bad(&format!("`{x}` is not a finite number")))
+    };
+    let range = SearchRange {
+        parameter,
+        low: number(low)?,
+        high: number(high)?,
+    };
+    range.validate()?;
+    Ok(range)
+}
+
+/// One evaluation: the calibration scene at point `u`, pressed from each fill (granule seeds
+/// from `seed`, on rayon's threads).
+pub fn evaluate(
+    calibration: &Calibration,
+    u: &[f64],
+    seed: u64,
+) -> Result<Vec<CompactionCurve>, AnyError> {
+    Ok(press_fills(
+        &press_scene(calibration, u, seed)?,
+        calibration.fills,
+    )?)
+}
+
+/// The scene of one press: the calibration scene at point `u`, its first fill's granule seed
+/// `seed`.
+pub fn press_scene(
+    calibration: &Calibration,
+    u: &[f64],
+    seed: u64,
+) -> Result<PressConfig, AnyError> {
+    let mut config = evaluation_scene(
         &calibration.scene,
         &calibration.measured_curve(),
         &fit::values(&calibration.spec, u),
     )?;
-    Ok(press_fills(&config, calibration.fills)?)
+    config.granules.seed = seed;
+    Ok(config)
 }
 
 /// `--press-only`: the start's evaluation, as a fit that stopped there.
 pub fn press_start(calibration: &Calibration) -> Result<(fit::FitResult, Cache), AnyError> {
-    let u = fit::simplex(&calibration.spec).swap_remove(0);
-    let fills = evaluate(calibration, &u)?;
+    let u = fit::start(&calibration.spec);
+    let fills = evaluate(calibration, &u, calibration.scene.granules.seed)?;
     let rms =
         rapier_powder::calibrate::residual_of_fills(&calibration.measured_curve(), &fills).rms;
     let mut cache = Cache::default();
@@ -234,19 +281,19 @@ pub fn press_start(calibration: &Calibration) -> Result<(fit::FitResult, Cache),
     let result = fit::FitResult {
         values: fit::values(&calibration.spec, &u),
         rms,
-        iterations: 0,
+        rounds: Vec::new(),
         used: vec![fit::key(&u)],
         coordinates: u,
         termination: "the start pressed only (--press-only)".into(),
+        last_move: None,
+        uncertainty: None,
     };
     Ok((result, cache))
 }
 
-/// The fit in this process: each batch of at most `width` evaluations, their fills' press
-/// runs on rayon's threads.
+/// The fit in this process: each round's press, its fills on rayon's threads.
 pub fn fit_in_process(
     calibration: &Calibration,
-    width: usize,
     quiet: bool,
 ) -> Result<(fit::FitResult, Cache), AnyError> {
     let measured = calibration.measured_curve();
@@ -260,25 +307,26 @@ pub fn fit_in_process(
     )?);
     let mut cache = Cache::default();
     let result = loop {
-        let batch = match fit::next(&calibration.spec, &cache, &measured, width)? {
+        let batch = match fit::next(
+            &calibration.spec,
+            &mut cache,
+            &measured,
+            &calibration.scene,
+            calibration.fills,
+        )? {
             Step::Done(r) => break r,
             Step::Evaluate(batch) => batch,
         };
         bar.set_message(format!(
-            "(a batch of {} evaluations, {} fills each)",
-            batch.len(),
+            "(press {} of at most {}, {} fills)",
+            cache.len() + 1,
+            calibration.spec.max_rounds + 1,
             calibration.fills
         ));
-        let curves: Vec<Result<Vec<CompactionCurve>, String>> = batch
-            .par_iter()
-            .map(|u| {
-                let c = evaluate(calibration, u).map_err(|e| e.to_string());
-                bar.inc(calibration.fills as u64);
-                c
-            })
-            .collect();
-        for (u, fills) in batch.into_iter().zip(curves) {
-            cache.insert(u, fills?);
+        for press in batch {
+            let fills = evaluate(calibration, &press.u, press.seed)?;
+            bar.inc(calibration.fills as u64);
+            cache.insert(press.u, fills);
         }
     };
     bar.finish_and_clear();

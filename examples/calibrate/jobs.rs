@@ -7,8 +7,8 @@
 //! |---|---|
 //! | `calibration.ron` | the calibration: measured curve, scene, parameters, optimiser settings |
 //! | `jobs.csv` | one row per job: its number and the point's coordinates (exact, shortest round-trip) |
-//! | `jobs/NNNN.ron` | the job's scene, with the point's material: its first fill (a scene file `punch_press --config` also runs) |
-//! | `results/NNNN.csv` | the held points of the job's fills, `seed,pressure_mpa,relative_density`, written by the job |
+//! | `jobs/NNNN.ron` | the job's scene, with the point's material and its first fill's granule seed (a scene file `punch_press --config` also runs) |
+//! | `results/NNNN.csv` | the held points of the job's fills, `seed,pressure_mpa,relative_density,mean_alpha`, written by the job |
 //! | `manifest.txt` | one shell command a line, for the jobs still without a result |
 //!
 //! A job is one evaluation: all its fills (the scene's granule seed and the `fills - 1` after
@@ -21,8 +21,8 @@
 
 use std::path::{Path, PathBuf};
 
-use rapier_powder::calibrate::{evaluation_scene, press_fills};
-use rapier_powder::curve::CompactionCurve;
+use rapier_powder::calibrate::press_fills;
+use rapier_powder::curve::{CompactionCurve, HeldPoint};
 use rapier_powder::press::PressConfig;
 use rapier_powder::report::write_csv;
 use serde::{Deserialize, Serialize};
@@ -44,8 +44,6 @@ pub struct Calibration {
     pub spec: FitSpec,
     /// Fills pressed per evaluation, their mean fitted.
     pub fills: usize,
-    /// Points a round emits at most (`None`: every point speculation finds).
-    pub batch: Option<usize>,
 }
 
 impl Calibration {
@@ -95,10 +93,11 @@ struct FillPoint {
     seed: u64,
     pressure_mpa: f64,
     relative_density: f64,
+    mean_alpha: Option<f64>,
 }
 
-/// Writes the fills' held points as `seed,pressure_mpa,relative_density` (shortest round-trip
-/// floats), the fills in order from `first_seed`.
+/// Writes the fills' held points as `seed,pressure_mpa,relative_density,mean_alpha` (shortest
+/// round-trip floats), the fills in order from `first_seed`.
 pub fn write_fills(
     path: &Path,
     first_seed: u64,
@@ -111,6 +110,7 @@ pub fn write_fills(
                 seed: first_seed.wrapping_add(k),
                 pressure_mpa: p.pressure_mpa,
                 relative_density: p.relative_density,
+                mean_alpha: p.mean_alpha,
             })
         })
         .collect();
@@ -127,7 +127,7 @@ fn read_fills(
 ) -> Result<Vec<CompactionCurve>, Box<dyn std::error::Error>> {
     let mut reader = csv::Reader::from_path(path)?;
     let mut seeds: Vec<u64> = Vec::new();
-    let mut curves: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut curves: Vec<Vec<HeldPoint>> = Vec::new();
     for row in reader.deserialize::<FillPoint>() {
         let p = row.map_err(|e| format!("{}: {e}", path.display()))?;
         if seeds.last() != Some(&p.seed) {
@@ -135,7 +135,11 @@ fn read_fills(
             curves.push(Vec::new());
         }
         if let Some(curve) = curves.last_mut() {
-            curve.push((p.pressure_mpa, p.relative_density));
+            curve.push(HeldPoint {
+                pressure_mpa: p.pressure_mpa,
+                relative_density: p.relative_density,
+                mean_alpha: p.mean_alpha,
+            });
         }
     }
     if curves.len() != fills {
@@ -147,10 +151,7 @@ fn read_fills(
         )
         .into());
     }
-    Ok(curves
-        .into_iter()
-        .map(CompactionCurve::from_points)
-        .collect())
+    Ok(curves.into_iter().map(CompactionCurve::from_held).collect())
 }
 
 /// A job: its number and the point's coordinates.
@@ -196,9 +197,9 @@ pub fn create(dir: &Path, calibration: &Calibration) -> Result<(), Box<dyn std::
 pub enum Round {
     /// New jobs written: their number, and the manifest.
     Emitted { jobs: usize, manifest: PathBuf },
-    /// The optimiser finished: the fit, the calibration and the results read.
+    /// The fit finished: the fit, the calibration and the results read.
     Finished {
-        fit: fit::FitResult,
+        fit: Box<fit::FitResult>,
         calibration: Box<Calibration>,
         cache: Cache,
     },
@@ -213,7 +214,7 @@ pub fn advance(dir: &Path, runner: &str) -> Result<Round, Box<dyn std::error::Er
     let measured = calibration.measured_curve();
     let jobs = read_jobs(&dir)?;
     let mut cache = Cache::default();
-    let mut pending = Vec::new();
+    let mut pending: Vec<(usize, Vec<f64>)> = Vec::new();
     for (job, u) in &jobs {
         let result = dir.join("results").join(format!("{}.csv", job_name(*job)));
         if result.exists() {
@@ -224,20 +225,24 @@ pub fn advance(dir: &Path, runner: &str) -> Result<Round, Box<dyn std::error::Er
     }
     let batch = match fit::next(
         &calibration.spec,
-        &cache,
+        &mut cache,
         &measured,
-        calibration.batch.unwrap_or(usize::MAX),
+        &calibration.scene,
+        calibration.fills,
     )? {
         Step::Done(fit) => {
             return Ok(Round::Finished {
-                fit,
+                fit: Box::new(fit),
                 calibration: Box::new(calibration),
                 cache,
             });
         }
         Step::Evaluate(batch) => batch,
     };
-    if let Some((job, _)) = pending.iter().find(|(_, u)| batch.contains(u)) {
+    if let Some((job, _)) = pending
+        .iter()
+        .find(|(_, u)| batch.iter().any(|press| &press.u == u))
+    {
         return Err(format!(
             "job {} has no result yet ({}): run the commands of {} first",
             job_name(*job),
@@ -253,12 +258,9 @@ pub fn advance(dir: &Path, runner: &str) -> Result<Round, Box<dyn std::error::Er
     if jobs.is_empty() {
         rows.push_str("job,coordinates\n");
     }
-    for (next_job, u) in (first..).zip(&batch) {
-        let scene = evaluation_scene(
-            &calibration.scene,
-            &measured,
-            &fit::values(&calibration.spec, u),
-        )?;
+    for (next_job, press) in (first..).zip(&batch) {
+        let u = &press.u;
+        let scene = crate::app::press_scene(&calibration, u, press.seed)?;
         let file = dir.join("jobs").join(format!("{}.ron", job_name(next_job)));
         let text = ron::ser::to_string_pretty(&scene, ron::ser::PrettyConfig::default())?;
         std::fs::write(&file, text)?;

@@ -21,22 +21,62 @@ struct FitRow {
     simulated_spread: f64,
 }
 
-/// One row of `evaluations.csv`: an evaluation (its fills' press runs), its parameters and
-/// residual.
+/// One row of `evaluations.csv`: a press (an evaluation: its fills' press runs) or a search
+/// candidate read through the map, its parameters and residual.
 #[derive(Serialize)]
 struct EvaluationRow {
-    /// The run's place on the optimiser's path (1 first), none for a speculative run the
-    /// path never took.
-    path_order: Option<usize>,
+    /// `press` or `search`.
+    stage: &'static str,
+    /// The press's place on the fit's path (0 the start), or the round whose search read the
+    /// candidate (1 first).
+    round: usize,
     compressibility: Option<f64>,
     hardening: Option<f64>,
     alpha_min: Option<f64>,
+    /// A press's residual rms against the measured curve, or a candidate's through the map
+    /// (infinite where the map left a fill without a point).
     residual_rms: f64,
-    residual_max_abs: f64,
-    /// The rms over the measured pressures of the fills' spread.
-    fill_spread_rms: f64,
-    /// Held points over the fills.
-    held_points: usize,
+    /// A press's largest `|D_sim - D|`.
+    residual_max_abs: Option<f64>,
+    /// A press's fills' spread, rms over the measured pressures.
+    fill_spread_rms: Option<f64>,
+    /// A press's held points over its fills.
+    held_points: Option<usize>,
+}
+
+/// One fitted parameter in `summary.json`.
+#[derive(Serialize)]
+pub struct FittedParameter {
+    /// Its name in a material file.
+    pub name: String,
+    /// The fitted value.
+    pub value: f64,
+    /// Its starting value.
+    pub start: f64,
+    /// The range searched.
+    pub range: (f64, f64),
+    /// The standard error of its coordinate (`ln c0`, `ln h`: the relative error; `logit
+    /// alpha_min`), from the residual's curvature at the fit.
+    pub standard_error: Option<f64>,
+    /// The value one standard error below and above (the coordinate's interval mapped back).
+    pub interval: Option<(f64, f64)>,
+}
+
+/// A standard error in a coordinate above which the summary says the curve does not pin the
+/// parameter down: 0.1, 10% in `c0` or `h`.
+pub const UNDETERMINED_ERROR: f64 = 0.1;
+
+/// One round in `summary.json`.
+#[derive(Serialize)]
+pub struct RoundSummary {
+    /// Presses pooled.
+    pub pooled: usize,
+    /// The search's best values.
+    pub best: Vec<(String, f64)>,
+    /// Its residual rms through the map.
+    pub map_rms: f64,
+    /// Candidates read.
+    pub candidates: usize,
 }
 
 /// `summary.json`.
@@ -46,10 +86,13 @@ pub struct Summary {
     pub measured_file: String,
     /// The calibration scene's file.
     pub scene_file: String,
-    /// The fitted parameters' values, by name.
-    pub parameters: Vec<(String, f64)>,
-    /// Their starting values.
-    pub start: Vec<(String, f64)>,
+    /// The scene's hardening model.
+    pub use_hardening: String,
+    /// The fitted parameters: value, start, range, standard error.
+    pub parameters: Vec<FittedParameter>,
+    /// The correlation of the fitted coordinates at the fit, row by row (`None` when the curve
+    /// does not determine them).
+    pub correlation: Option<Vec<Vec<f64>>>,
     /// The residual's rms and largest value (relative density).
     pub residual_rms: f64,
     /// Largest `|D_sim - D|`.
@@ -61,15 +104,15 @@ pub struct Summary {
     pub fill_spread_rms: f64,
     /// Its largest value at one measured pressure.
     pub fill_spread_max: f64,
-    /// Evaluations made (speculative ones included).
+    /// Evaluations made (points pressed, the start included).
     pub evaluations: usize,
-    /// Evaluations the optimiser's path used.
-    pub evaluations_used: usize,
     /// Press runs made: every evaluation's fills.
     pub press_runs: usize,
-    /// Nelder-Mead iterations.
-    pub iterations: u64,
-    /// Why the optimiser stopped.
+    /// The rounds: each search's pool and best.
+    pub rounds: Vec<RoundSummary>,
+    /// Candidates the searches read through the map.
+    pub search_candidates: usize,
+    /// Why the fit stopped.
     pub termination: String,
     /// Whether the fit converged (`rapier_powder::calibrate::fit_verdict`), why, and what to
     /// try when it did not.
@@ -133,68 +176,107 @@ pub fn write(
     write_csv(&out.join("fit.csv"), &rows)?;
     plot(&out.join("fit.png"), &measured, best, &r)?;
 
-    let mut ordered: Vec<(Option<usize>, &Vec<f64>, &Vec<CompactionCurve>)> = cache
-        .entries
+    let named = |values: &[(rapier_powder::calibrate::Parameter, f64)], name: &str| {
+        values
+            .iter()
+            .find(|(p, _)| p.name() == name)
+            .map(|&(_, v)| v)
+    };
+    let mut evaluations: Vec<EvaluationRow> = Vec::new();
+    for (order, k) in result.used.iter().enumerate() {
+        let Some((u, fills)) = cache.entries.get(k) else {
+            continue;
+        };
+        let values = fit::values(&calibration.spec, u);
+        let r = residual_of_fills(&measured, fills);
+        evaluations.push(EvaluationRow {
+            stage: "press",
+            round: order,
+            compressibility: named(&values, "compressibility"),
+            hardening: named(&values, "hardening"),
+            alpha_min: named(&values, "alpha_min"),
+            residual_rms: r.rms,
+            residual_max_abs: Some(r.max_abs),
+            fill_spread_rms: Some(spread(&r).0),
+            held_points: Some(fills.iter().map(CompactionCurve::len).sum()),
+        });
+    }
+    for (i, round) in result.rounds.iter().enumerate() {
+        for c in &round.candidates {
+            let values = fit::values(&calibration.spec, &c.coordinates);
+            evaluations.push(EvaluationRow {
+                stage: "search",
+                round: i + 1,
+                compressibility: named(&values, "compressibility"),
+                hardening: named(&values, "hardening"),
+                alpha_min: named(&values, "alpha_min"),
+                residual_rms: c.rms,
+                residual_max_abs: None,
+                fill_spread_rms: None,
+                held_points: None,
+            });
+        }
+    }
+    write_csv(&out.join("evaluations.csv"), &evaluations)?;
+
+    let errors = result.uncertainty.as_ref().map(|u| &u.standard_errors);
+    let parameters = calibration
+        .spec
+        .parameters
         .iter()
-        .map(|(k, (u, fills))| (result.used.iter().position(|x| x == k), u, fills))
-        .collect();
-    ordered.sort_by_key(|(order, _, _)| order.unwrap_or(usize::MAX));
-    let evaluations: Vec<EvaluationRow> = ordered
-        .into_iter()
-        .map(|(order, u, fills)| {
-            let values = fit::values(&calibration.spec, u);
-            let get = |name: &str| {
-                values
-                    .iter()
-                    .find(|(p, _)| p.name() == name)
-                    .map(|&(_, v)| v)
-            };
-            let r = residual_of_fills(&measured, fills);
-            EvaluationRow {
-                path_order: order.map(|o| o + 1),
-                compressibility: get("compressibility"),
-                hardening: get("hardening"),
-                alpha_min: get("alpha_min"),
-                residual_rms: r.rms,
-                residual_max_abs: r.max_abs,
-                fill_spread_rms: spread(&r).0,
-                held_points: fills.iter().map(CompactionCurve::len).sum(),
+        .enumerate()
+        .map(|(i, p)| {
+            let value = result.values[i].1;
+            let se = errors.map(|e| e[i]);
+            let x = result.coordinates[i];
+            FittedParameter {
+                name: p.name().to_string(),
+                value,
+                start: calibration.spec.start[i],
+                range: (
+                    calibration.spec.ranges[i].low,
+                    calibration.spec.ranges[i].high,
+                ),
+                standard_error: se,
+                interval: se.map(|e| (p.value(x - e), p.value(x + e))),
             }
         })
         .collect();
-    write_csv(&out.join("evaluations.csv"), &evaluations)?;
-
+    let rounds = result
+        .rounds
+        .iter()
+        .map(|r| RoundSummary {
+            pooled: r.pooled,
+            best: fit::values(&calibration.spec, &r.best)
+                .into_iter()
+                .map(|(p, v)| (p.name().to_string(), v))
+                .collect(),
+            map_rms: r.map_rms,
+            candidates: r.candidates.len(),
+        })
+        .collect();
     let summary = Summary {
         measured_file: calibration.measured_file.clone(),
         scene_file: calibration.scene_file.clone(),
-        parameters: result
-            .values
-            .iter()
-            .map(|(p, v)| (p.name().to_string(), *v))
-            .collect(),
-        start: calibration
-            .spec
-            .parameters
-            .iter()
-            .zip(&calibration.spec.start)
-            .map(|(p, v)| (p.name().to_string(), *v))
-            .collect(),
+        use_hardening: calibration
+            .scene
+            .settings
+            .use_hardening
+            .keyword()
+            .to_string(),
+        parameters,
+        correlation: result.uncertainty.as_ref().map(|u| u.correlation.clone()),
         residual_rms: r.rms,
         residual_max_abs: r.max_abs,
         fills: calibration.fills,
         fill_spread_rms: spread_rms,
         fill_spread_max: spread_max,
         evaluations: cache.len(),
-        evaluations_used: result.used.len(),
         press_runs: cache.press_runs(),
-        iterations: result.iterations,
+        rounds,
+        search_candidates: result.rounds.iter().map(|r| r.candidates.len()).sum(),
         termination: result.termination.clone(),
-        verdict: fit_verdict(
-            r.rms,
-            spread_rms,
-            calibration.fills,
-            best_span(calibration, cache, result),
-        ),
+        verdict: fit_verdict(r.rms, spread_rms, calibration.fills, result.last_move),
         wall_time_s,
     };
     std::fs::write(
@@ -202,34 +284,6 @@ pub fn write(
         serde_json::to_string_pretty(&summary)?,
     )?;
     Ok(summary)
-}
-
-/// The largest span in one coordinate of the `parameters + 1` best points on the optimiser's
-/// path (the simplex it ended on, or near it); `None` when no fit ran (`--press-only`).
-fn best_span(calibration: &Calibration, cache: &Cache, result: &FitResult) -> Option<f64> {
-    if result.iterations == 0 {
-        return None;
-    }
-    let measured = calibration.measured_curve();
-    let mut path: Vec<(f64, &Vec<f64>)> = result
-        .used
-        .iter()
-        .filter_map(|k| cache.entries.get(k))
-        .map(|(u, fills)| (residual_of_fills(&measured, fills).rms, u))
-        .collect();
-    path.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let n = calibration.spec.parameters.len();
-    let best = &path[..path.len().min(n + 1)];
-    (0..n)
-        .map(|i| {
-            let (lo, hi) = best
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                    (lo.min(p.1[i]), hi.max(p.1[i]))
-                });
-            hi - lo
-        })
-        .reduce(f64::max)
 }
 
 /// The fills' spread: its rms over the measured pressures and its largest value.
@@ -288,8 +342,33 @@ pub fn print(summary: &Summary, out: &Path) {
         "calibrate: {} on {}",
         summary.measured_file, summary.scene_file
     );
-    for ((name, v), (_, v0)) in summary.parameters.iter().zip(&summary.start) {
-        println!("  {name:<16} {v:.4} (start {v0})");
+    println!("  use_hardening    {}", summary.use_hardening);
+    for p in &summary.parameters {
+        let error = match (p.standard_error, p.interval) {
+            (Some(e), Some((lo, hi))) => {
+                let note = if e > UNDETERMINED_ERROR {
+                    ": the curve does not pin it down"
+                } else {
+                    ""
+                };
+                format!(", standard error {e:.3} in its coordinate ({lo:.4} to {hi:.4}){note}")
+            }
+            _ => ", standard error unknown: the curve does not determine it".into(),
+        };
+        println!(
+            "  {:<16} {:.4} (start {}, searched {} to {}){error}",
+            p.name, p.value, p.start, p.range.0, p.range.1
+        );
+    }
+    if let Some(c) = &summary.correlation {
+        for (i, row) in c.iter().enumerate() {
+            for (j, rho) in row.iter().enumerate().skip(i + 1) {
+                println!(
+                    "  correlation      {} and {}: {rho:+.3}",
+                    summary.parameters[i].name, summary.parameters[j].name
+                );
+            }
+        }
     }
     println!(
         "  residual         rms {:.4}, largest {:.4} (relative density)",
@@ -300,11 +379,11 @@ pub fn print(summary: &Summary, out: &Path) {
         summary.fills, summary.fill_spread_rms, summary.fill_spread_max
     );
     println!(
-        "  evaluations      {} ({} on the optimiser's path), {} press runs, {} iterations (the optimiser: {})",
+        "  evaluations      {} presses ({} press runs), {} rounds, {} search candidates through the law ({})",
         summary.evaluations,
-        summary.evaluations_used,
         summary.press_runs,
-        summary.iterations,
+        summary.rounds.len(),
+        summary.search_candidates,
         summary.termination
     );
     println!("  verdict          {}", summary.verdict.reason);

@@ -267,7 +267,7 @@ pub fn mapped_jacobian(
         .map(|r| Prepared::new(r, scene))
         .collect::<Result<Vec<_>, _>>()?;
     let at = |u: &[f64]| -> Result<Vec<f64>, PowderError> {
-        let mut material = base.clone();
+        let mut material = *base;
         for (p, &x) in parameters.iter().zip(u) {
             p.set(&mut material, p.value(x));
         }
@@ -346,11 +346,7 @@ impl SearchRange {
             return Err(PowderError::OutOfRange {
                 field: format!("search range of {}: low", self.parameter.name()).into(),
                 value: self.low,
-                allowed: format!(
-                    "0 < low < high = {} < {top}",
-                    self.high
-                )
-                .into(),
+                allowed: format!("0 < low < high = {} < {top}", self.high).into(),
             });
         }
         Ok(())
@@ -427,7 +423,7 @@ pub fn search(
         })
         .collect();
     let read = |u: Vec<f64>| {
-        let mut material = base.clone();
+        let mut material = *base;
         for (r, &x) in ranges.iter().zip(&u) {
             r.parameter.set(&mut material, r.parameter.value(x));
         }
@@ -465,7 +461,8 @@ pub fn search(
                 .map(|(&x, &(lo, hi))| ((x - previous).max(lo), (x + previous).min(hi)))
                 .collect();
         }
-        let read_grid: Vec<SearchCandidate> = grid(&around, step).into_par_iter().map(read).collect();
+        let read_grid: Vec<SearchCandidate> =
+            grid(&around, step).into_par_iter().map(read).collect();
         candidates.extend(read_grid);
     }
     let found = best(&candidates);
@@ -539,14 +536,18 @@ mod tests {
     #[test]
     fn the_law_pressure_inverts_the_closed_forms() {
         for (c0, h) in [(689.0, 6.49), (50.0, 0.1), (5000.0, 12.0)] {
-            let params = LawParams::new(&material(c0, h), &settings(Hardening::Exponential)).unwrap();
+            let params =
+                LawParams::new(&material(c0, h), &settings(Hardening::Exponential)).unwrap();
             for p in [1e-5, 1e-3, 0.02] {
                 let a = closed_form::exponential_hardening_alpha(p, 0.5, c0, h);
                 if a >= 1.0 {
                     continue;
                 }
                 let got = law_pressure(&params, &[a])[0];
-                assert!((got / p - 1.0).abs() < 1e-4, "exponential {c0} {h} {p}: {got}");
+                assert!(
+                    (got / p - 1.0).abs() < 1e-4,
+                    "exponential {c0} {h} {p}: {got}"
+                );
             }
         }
         let params = LawParams::new(&material(20.0, 0.5), &settings(Hardening::Base)).unwrap();
@@ -566,20 +567,20 @@ mod tests {
     }
 
     fn curve() -> CompactionCurve {
-        CompactionCurve::from_held([(5.0, 0.5, 0.6), (40.0, 0.7, 0.75), (150.0, 0.9, 0.86)].map(
-            |(p, d, a)| HeldPoint {
+        CompactionCurve::from_held(
+            [(5.0, 0.5, 0.6), (40.0, 0.7, 0.75), (150.0, 0.9, 0.86)].map(|(p, d, a)| HeldPoint {
                 pressure_mpa: p,
                 relative_density: d,
                 mean_alpha: Some(a),
-            },
-        ))
+            }),
+        )
     }
 
     /// A bed of MCC (c0 689, h 6.49) whose punch pressure is the law's over 1.3 (in units of
     /// 8 GPa) and whose density is the jammed mapping's: held points from alpha 0.55 to 0.88.
     fn bed() -> CompactionCurve {
-        let params = LawParams::new(&material(689.0, 6.49), &settings(Hardening::Exponential))
-            .unwrap();
+        let params =
+            LawParams::new(&material(689.0, 6.49), &settings(Hardening::Exponential)).unwrap();
         let beta = RadiusMapping::Jammed { phi_jam: 0.45 }.beta(0.5);
         CompactionCurve::from_held((0..12).map(|k| {
             let a = 0.55 + 0.03 * k as f64;
@@ -592,7 +593,10 @@ mod tests {
     }
 
     fn scene_parts() -> (Settings, RadiusMapping) {
-        (settings(Hardening::Exponential), RadiusMapping::Jammed { phi_jam: 0.45 })
+        (
+            settings(Hardening::Exponential),
+            RadiusMapping::Jammed { phi_jam: 0.45 },
+        )
     }
 
     #[test]
@@ -611,7 +615,7 @@ mod tests {
             assert!((a.0 / b.0 - 0.5).abs() < 1e-9 && a.1 == b.1, "{a:?} {b:?}");
         }
         // Another alpha_min: the same shrink, the candidate's solid.
-        let mut looser = mcc.clone();
+        let mut looser = mcc;
         looser.alpha_min = 0.4;
         let mapped = mapped_curve(&curve(), &mcc, &looser, scene).unwrap();
         assert_eq!(mapped.len(), 3);
@@ -758,7 +762,10 @@ mod tests {
         assert!(found.rms < 1e-3, "{:?}", (found.values, found.rms));
         let c0 = found.values[0].1;
         let h = found.values[1].1;
-        assert!((c0 / 150.0 - 1.0).abs() < 0.02 && (h / 2.0 - 1.0).abs() < 0.02, "{c0} {h}");
+        assert!(
+            (c0 / 150.0 - 1.0).abs() < 0.02 && (h / 2.0 - 1.0).abs() < 0.02,
+            "{c0} {h}"
+        );
         let coarse = (ranges[0].parameter.coordinate(1e5) / SEARCH_STEPS[0]).floor() as usize + 1;
         assert!(found.candidates.len() > coarse * 10);
         let bad = SearchRange {
