@@ -145,6 +145,11 @@ impl Prepared {
             fills,
         })
     }
+
+    /// Every reference prepared, in order.
+    fn all(references: &[Reference], scene: MapScene) -> Result<Vec<Prepared>, PowderError> {
+        references.iter().map(|r| Prepared::new(r, scene)).collect()
+    }
 }
 
 /// The candidate's side of a map: its law's pressures and its radius mapping.
@@ -238,10 +243,7 @@ pub fn mapped_residual(
     candidate: &Material,
     scene: MapScene,
 ) -> Result<Residual, PowderError> {
-    let prepared = references
-        .iter()
-        .map(|r| Prepared::new(r, scene))
-        .collect::<Result<Vec<_>, _>>()?;
+    let prepared = Prepared::all(references, scene)?;
     let mapped = Target::new(candidate, scene)?.map_all(&prepared);
     Ok(residual_of_fills(measured, &mapped))
 }
@@ -262,10 +264,7 @@ pub fn mapped_jacobian(
     parameters: &[Parameter],
     coordinates: &[f64],
 ) -> Result<Vec<Vec<f64>>, PowderError> {
-    let prepared = references
-        .iter()
-        .map(|r| Prepared::new(r, scene))
-        .collect::<Result<Vec<_>, _>>()?;
+    let prepared = Prepared::all(references, scene)?;
     let at = |u: &[f64]| -> Result<Vec<f64>, PowderError> {
         let mut material = *base;
         for (p, &x) in parameters.iter().zip(u) {
@@ -409,10 +408,7 @@ pub fn search(
             allowed: "[1, inf)".into(),
         });
     }
-    let prepared = references
-        .iter()
-        .map(|r| Prepared::new(r, scene))
-        .collect::<Result<Vec<_>, _>>()?;
+    let prepared = Prepared::all(references, scene)?;
     let bounds: Vec<(f64, f64)> = ranges
         .iter()
         .map(|r| {
@@ -576,20 +572,9 @@ mod tests {
         )
     }
 
-    /// A bed of MCC (c0 689, h 6.49) whose punch pressure is the law's over 1.3 (in units of
-    /// 8 GPa) and whose density is the jammed mapping's: held points from alpha 0.55 to 0.88.
+    /// [`bed_of`] MCC (c0 689, h 6.49).
     fn bed() -> CompactionCurve {
-        let params =
-            LawParams::new(&material(689.0, 6.49), &settings(Hardening::Exponential)).unwrap();
-        let beta = RadiusMapping::Jammed { phi_jam: 0.45 }.beta(0.5);
-        CompactionCurve::from_held((0..12).map(|k| {
-            let a = 0.55 + 0.03 * k as f64;
-            HeldPoint {
-                pressure_mpa: law_pressure(&params, &[a])[0] * 8e9 / 1.3 / 1e6,
-                relative_density: 0.45 * 0.5f64.powf(1.0 - 3.0 * beta) * a.powf(3.0 * beta),
-                mean_alpha: Some(a),
-            }
-        }))
+        bed_of(&material(689.0, 6.49), &settings(Hardening::Exponential))
     }
 
     fn scene_parts() -> (Settings, RadiusMapping) {
@@ -629,7 +614,9 @@ mod tests {
         }
     }
 
-    /// A bed of `reference` under `settings`, built as [`bed`] is.
+    /// A bed of `reference` under `settings` whose punch pressure is the law's over 1.3 (in
+    /// units of 8 GPa) and whose density is the jammed mapping's: held points from alpha 0.55
+    /// to 0.88.
     fn bed_of(reference: &Material, settings: &Settings) -> CompactionCurve {
         let params = LawParams::new(reference, settings).unwrap();
         let beta = RadiusMapping::Jammed { phi_jam: 0.45 }.beta(0.5);
