@@ -296,7 +296,6 @@ pub fn fit_in_process(
     calibration: &Calibration,
     quiet: bool,
 ) -> Result<(fit::FitResult, Cache), AnyError> {
-    let measured = calibration.measured_curve();
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -307,13 +306,7 @@ pub fn fit_in_process(
     )?);
     let mut cache = Cache::default();
     let result = loop {
-        let batch = match fit::next(
-            &calibration.spec,
-            &mut cache,
-            &measured,
-            &calibration.scene,
-            calibration.fills,
-        )? {
+        let batch = match calibration.next(&mut cache)? {
             Step::Done(r) => break r,
             Step::Evaluate(batch) => batch,
         };

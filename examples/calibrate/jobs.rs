@@ -51,6 +51,18 @@ impl Calibration {
     pub fn measured_curve(&self) -> CompactionCurve {
         CompactionCurve::from_points(self.measured.iter().copied())
     }
+
+    /// The fit's next step against `cache` ([`fit::next`] with this calibration's fit, curve,
+    /// scene and fills).
+    pub fn next(&self, cache: &mut Cache) -> Result<Step, Box<dyn std::error::Error>> {
+        fit::next(
+            &self.spec,
+            cache,
+            &self.measured_curve(),
+            &self.scene,
+            self.fills,
+        )
+    }
 }
 
 /// The program each manifest line starts with: the calibrate executable, or another that
@@ -211,7 +223,6 @@ pub fn advance(dir: &Path, runner: &str) -> Result<Round, Box<dyn std::error::Er
     let dir = std::path::absolute(dir)?;
     let calibration: Calibration =
         rapier_powder::config::ron_from_file(&dir.join("calibration.ron"))?;
-    let measured = calibration.measured_curve();
     let jobs = read_jobs(&dir)?;
     let mut cache = Cache::default();
     let mut pending: Vec<(usize, Vec<f64>)> = Vec::new();
@@ -223,13 +234,7 @@ pub fn advance(dir: &Path, runner: &str) -> Result<Round, Box<dyn std::error::Er
             pending.push((*job, u.clone()));
         }
     }
-    let batch = match fit::next(
-        &calibration.spec,
-        &mut cache,
-        &measured,
-        &calibration.scene,
-        calibration.fills,
-    )? {
+    let batch = match calibration.next(&mut cache)? {
         Step::Done(fit) => {
             return Ok(Round::Finished {
                 fit: Box::new(fit),
